@@ -1,0 +1,101 @@
+//! `stair`: the one command-line entry point of the STAIR grasping stack.
+
+mod bus;
+mod log_dump;
+mod netns;
+mod spy;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "stair",
+    version,
+    about = "STAIR grasping stack: robotic grasping of novel objects from images"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Read LCM log files.
+    Log {
+        #[command(subcommand)]
+        command: LogCommand,
+    },
+    /// Start Debian's lcm-spy with the stair message types on its classpath.
+    Spy(spy::SpyArgs),
+    /// Checks of the LCM bus between processes.
+    Bus {
+        #[command(subcommand)]
+        command: BusCommand,
+    },
+    /// Run a command inside a fresh private network namespace that has only a
+    /// loopback interface with multicast routed to it, so LCM udpm traffic
+    /// never leaves it (needs root).
+    Netns {
+        /// The command and its arguments.
+        #[arg(required = true, trailing_var_arg = true, allow_hyphen_values = true)]
+        command: Vec<String>,
+    },
+}
+
+#[derive(Subcommand)]
+enum BusCommand {
+    /// Two processes in a private network namespace exchange images over
+    /// udpm; reports what arrived (exit status 1 if anything was lost).
+    Check(bus::CheckArgs),
+    /// The receiving process of `check` (started by it).
+    #[command(hide = true)]
+    Receive(bus::CheckArgs),
+}
+
+#[derive(Subcommand)]
+enum LogCommand {
+    /// Print each event as one JSON object per line:
+    /// {"channel", "utime", "type", "message"}. Events of unknown types are
+    /// listed with their fingerprint and raw bytes. A damaged log is read
+    /// around the damage, which is reported on stderr; the exit status is
+    /// then 1.
+    Dump {
+        /// The log file (as written by lcm-logger).
+        file: PathBuf,
+        /// Only events whose channel matches this regular expression (anchored).
+        #[arg(long)]
+        channel: Option<String>,
+    },
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("STAIR_LOG")
+                .unwrap_or_else(|_| "info".into()),
+        )
+        .init();
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Log {
+            command: LogCommand::Dump { file, channel },
+        } => {
+            let summary = log_dump::dump(&file, channel.as_deref(), &mut std::io::stdout().lock())?;
+            if summary.damaged_regions > 0 {
+                std::process::exit(1);
+            }
+            Ok(())
+        }
+        Command::Bus {
+            command: BusCommand::Check(args),
+        } => bus::check(&args),
+        Command::Bus {
+            command: BusCommand::Receive(args),
+        } => bus::receive(&args),
+        Command::Spy(args) => spy::run_spy(&args),
+        Command::Netns { command } => netns::exec_isolated(&command),
+    }
+}
