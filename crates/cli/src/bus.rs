@@ -45,7 +45,9 @@ pub fn pattern_byte(index: u32, k: usize) -> u8 {
 
 pub fn test_image(index: u32, width: i32, height: i32) -> image_t {
     let stride = width * 3;
-    let data: Vec<u8> = (0..(stride * height) as usize).map(|k| pattern_byte(index, k)).collect();
+    let data: Vec<u8> = (0..(stride * height) as usize)
+        .map(|k| pattern_byte(index, k))
+        .collect();
     let mut img = image_t {
         utime: index as i64,
         camera: "bus_check".into(),
@@ -103,7 +105,7 @@ pub fn check(args: &CheckArgs) -> Result<()> {
         }
         return Ok(());
     }
-    if args.count == 0 || args.width <= 0 || args.height <= 0 || !(args.rate >= 0.0) {
+    if args.count == 0 || args.width <= 0 || args.height <= 0 || args.rate.is_nan() || args.rate < 0.0 {
         bail!("--count, --width and --height must be positive and --rate not negative");
     }
     let mut child = Command::new(&exe)
@@ -135,7 +137,9 @@ pub fn check(args: &CheckArgs) -> Result<()> {
     }
     let send_time = start.elapsed();
     let report: serde_json::Value = match lines.next() {
-        Some(Ok(l)) => serde_json::from_str(&l).with_context(|| format!("receiver report {l:?}"))?,
+        Some(Ok(l)) => {
+            serde_json::from_str(&l).with_context(|| format!("receiver report {l:?}"))?
+        }
         other => bail!("receiver gave no report: {other:?}"),
     };
     let status = child.wait()?;
@@ -171,7 +175,10 @@ pub fn check(args: &CheckArgs) -> Result<()> {
 /// Receiver side: counts and verifies images, prints one JSON report line.
 pub fn receive(args: &CheckArgs) -> Result<()> {
     if !in_netns() && args.url.starts_with("udpm://") {
-        bail!("refusing to open {} outside a private network namespace (run it via `stair netns`)", args.url);
+        bail!(
+            "refusing to open {} outside a private network namespace (run it via `stair netns`)",
+            args.url
+        );
     }
     let lcm = Lcm::new(&args.url)?;
     let sub = lcm.subscribe::<image_t>(&args.channel, args.count as usize + 16)?;
@@ -182,7 +189,9 @@ pub fn receive(args: &CheckArgs) -> Result<()> {
     let mut last = Duration::ZERO;
     let idle = Duration::from_secs_f64(args.idle_timeout);
     while received < args.count as u64 {
-        let Some(item) = sub.recv_timeout(&lcm, idle)? else { break };
+        let Some(item) = sub.recv_timeout(&lcm, idle)? else {
+            break;
+        };
         let t0 = *first.get_or_insert_with(Instant::now);
         last = t0.elapsed();
         match item {
@@ -192,7 +201,11 @@ pub fn receive(args: &CheckArgs) -> Result<()> {
                 let ok = (0..args.count as i64).contains(&i)
                     && img.width == args.width
                     && img.height == args.height
-                    && img.data.iter().enumerate().all(|(k, &b)| b == pattern_byte(i as u32, k));
+                    && img
+                        .data
+                        .iter()
+                        .enumerate()
+                        .all(|(k, &b)| b == pattern_byte(i as u32, k));
                 if ok && !seen[i as usize] {
                     seen[i as usize] = true;
                     received += 1;
@@ -203,7 +216,12 @@ pub fn receive(args: &CheckArgs) -> Result<()> {
             Err(_) => decode_errors += 1,
         }
     }
-    let lost: Vec<usize> = seen.iter().enumerate().filter(|(_, s)| !**s).map(|(i, _)| i).collect();
+    let lost: Vec<usize> = seen
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| !**s)
+        .map(|(i, _)| i)
+        .collect();
     println!(
         "{}",
         json!({
@@ -216,5 +234,115 @@ pub fn receive(args: &CheckArgs) -> Result<()> {
             "last_arrival_s": last.as_secs_f64(),
         })
     );
+    Ok(())
+}
+
+#[derive(clap::Args)]
+pub struct PublishArgs {
+    /// JSON lines to publish, each {"channel", "type", "message"} as `stair log dump`
+    /// and `stair bus listen` print them ("-" for stdin).
+    #[arg(default_value = "-")]
+    pub input: String,
+    /// LCM URL (default: $LCM_DEFAULT_URL, else the stack's default).
+    #[arg(long)]
+    pub url: Option<String>,
+}
+
+#[derive(clap::Args)]
+pub struct ListenArgs {
+    /// Channels to listen to (a regular expression, as lcm_subscribe takes).
+    #[arg(long, default_value = ".*")]
+    pub channel: String,
+    /// Stop after this many messages.
+    #[arg(long)]
+    pub count: Option<u64>,
+    /// Stop after this many seconds without a message.
+    #[arg(long)]
+    pub timeout: Option<f64>,
+    /// Create this file once subscribed, so scripts know when to start publishing.
+    #[arg(long)]
+    pub ready_file: Option<std::path::PathBuf>,
+    /// LCM URL (default: $LCM_DEFAULT_URL, else the stack's default).
+    #[arg(long)]
+    pub url: Option<String>,
+}
+
+fn connect(url: &Option<String>) -> Result<Lcm> {
+    Ok(match url {
+        Some(u) => Lcm::new(u)?,
+        None => Lcm::from_env()?,
+    })
+}
+
+/// Publish messages given as JSON, e.g. a (possibly edited) `stair log dump`.
+pub fn publish(args: &PublishArgs) -> Result<()> {
+    let text = if args.input == "-" {
+        std::io::read_to_string(std::io::stdin()).context("reading stdin")?
+    } else {
+        std::fs::read_to_string(&args.input).with_context(|| format!("reading {}", args.input))?
+    };
+    let lcm = connect(&args.url)?;
+    let mut sent = 0;
+    for (n, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
+        let at = format!("{}:{}", args.input, n + 1);
+        let v: serde_json::Value =
+            serde_json::from_str(line).with_context(|| format!("{at}: not JSON"))?;
+        let (Some(channel), Some(type_name)) = (v["channel"].as_str(), v["type"].as_str()) else {
+            bail!("{at}: expected an object with string fields \"channel\" and \"type\"");
+        };
+        let Some(t) = lcmtypes::ALL_TYPES.iter().find(|t| t.name == type_name) else {
+            let known: Vec<_> = lcmtypes::ALL_TYPES.iter().map(|t| t.name).collect();
+            bail!(
+                "{at}: unknown type {type_name:?}; known types: {}",
+                known.join(", ")
+            );
+        };
+        let bytes =
+            (t.encode_json)(&v["message"]).with_context(|| format!("{at}: bad {type_name}"))?;
+        lcm.publish_raw(channel, &bytes)
+            .with_context(|| format!("{at}: publishing"))?;
+        sent += 1;
+    }
+    tracing::info!("published {sent} messages on {}", lcm.url());
+    Ok(())
+}
+
+/// Print every message heard as one JSON line, as `stair log dump` does for logs.
+pub fn listen(args: &ListenArgs) -> Result<()> {
+    use std::io::Write;
+    let lcm = connect(&args.url)?;
+    let sub = lcm.subscribe_raw(&args.channel, 1024)?;
+    if let Some(f) = &args.ready_file {
+        std::fs::write(f, b"").with_context(|| format!("creating {}", f.display()))?;
+    }
+    let wait = args
+        .timeout
+        .map(Duration::from_secs_f64)
+        .unwrap_or(Duration::from_secs(3600));
+    let mut out = std::io::stdout().lock();
+    let mut heard = 0u64;
+    while args.count.is_none_or(|c| heard < c) {
+        match sub.recv_timeout(&lcm, wait)? {
+            Some(m) => {
+                heard += 1;
+                let line = crate::log_dump::event_json(&m.channel, m.recv_utime, &m.message);
+                serde_json::to_writer(&mut out, &line)?;
+                out.write_all(b"\n")?;
+                out.flush()?;
+            }
+            None if args.timeout.is_some() => break,
+            None => {}
+        }
+    }
+    if sub.dropped() > 0 {
+        tracing::warn!(
+            "{} messages were dropped because output could not keep up",
+            sub.dropped()
+        );
+    }
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! `stair`: the one command-line entry point of the STAIR grasping stack.
 
+mod bench;
 mod bus;
 mod log_dump;
 mod netns;
@@ -29,6 +30,12 @@ enum Command {
     },
     /// Start Debian's lcm-spy with the stair message types on its classpath.
     Spy(spy::SpyArgs),
+    /// Benchmarks that print figures (medians, ratios against a baseline run
+    /// in the same process).
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
+    },
     /// Checks of the LCM bus between processes.
     Bus {
         #[command(subcommand)]
@@ -45,10 +52,20 @@ enum Command {
 }
 
 #[derive(Subcommand)]
+enum BenchCommand {
+    /// Codec throughput and udpm round-trip latency, Rust binding vs C.
+    Bus(bench::BusArgs),
+}
+
+#[derive(Subcommand)]
 enum BusCommand {
     /// Two processes in a private network namespace exchange images over
     /// udpm; reports what arrived (exit status 1 if anything was lost).
     Check(bus::CheckArgs),
+    /// Publish messages given as JSON lines ({"channel", "type", "message"}).
+    Publish(bus::PublishArgs),
+    /// Print the messages on the bus as JSON lines, like `stair log dump`.
+    Listen(bus::ListenArgs),
     /// The receiving process of `check` (started by it).
     #[command(hide = true)]
     Receive(bus::CheckArgs),
@@ -89,12 +106,21 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
+        Command::Bench {
+            command: BenchCommand::Bus(args),
+        } => bench::bus(&args),
         Command::Bus {
             command: BusCommand::Check(args),
         } => bus::check(&args),
         Command::Bus {
             command: BusCommand::Receive(args),
         } => bus::receive(&args),
+        Command::Bus {
+            command: BusCommand::Publish(args),
+        } => bus::publish(&args),
+        Command::Bus {
+            command: BusCommand::Listen(args),
+        } => bus::listen(&args),
         Command::Spy(args) => spy::run_spy(&args),
         Command::Netns { command } => netns::exec_isolated(&command),
     }

@@ -8,6 +8,17 @@
 //!   reporting damage instead of aborting as liblcm's reader can.
 //!
 //! All `unsafe` code of the project lives in this crate.
+//!
+//! ```
+//! use std::time::Duration;
+//! // memq:// is in-process only; real programs use `Lcm::from_env()`.
+//! let lcm = lcm::Lcm::new("memq://")?;
+//! let sub = lcm.subscribe_raw("CAMERA_.*", 4)?;
+//! lcm.publish_raw("CAMERA_LEFT", b"pixels")?;
+//! let msg = sub.recv_timeout(&lcm, Duration::from_secs(1))?.expect("delivered");
+//! assert_eq!((msg.channel.as_str(), &msg.message[..]), ("CAMERA_LEFT", &b"pixels"[..]));
+//! # Ok::<(), lcm::LcmError>(())
+//! ```
 
 mod error;
 mod ffi;
@@ -79,9 +90,6 @@ pub(crate) struct Inner {
     /// Held for every `lcm_handle` call: liblcm forbids concurrent or
     /// recursive handling, and holding it proves no handler is running.
     gate: HandleGate,
-    /// Subscriptions dropped while another thread was handling; they are
-    /// unsubscribed and freed by whoever next holds the gate.
-    retired: Mutex<Vec<Retired>>,
     max_message_size: AtomicUsize,
     encode_buf: Mutex<Vec<u8>>,
 }
@@ -89,62 +97,56 @@ pub(crate) struct Inner {
 /// The exclusive right to call `lcm_handle`. A flag and a condvar rather
 /// than a `Mutex<()>` so that waiting for it can time out.
 struct HandleGate {
-    busy: Mutex<bool>,
+    state: Mutex<GateState>,
     freed: Condvar,
 }
 
+struct GateState {
+    busy: bool,
+    /// Subscriptions dropped while the gate was held; whoever holds it
+    /// unsubscribes and frees them before letting go.
+    retired: Vec<Retired>,
+}
+
 /// Proof that the holder is the only thread that may call `lcm_handle`.
+/// Dropping it finishes retired subscriptions, then opens the gate.
 pub(crate) struct HandleGuard<'a> {
-    gate: &'a HandleGate,
+    inner: &'a Inner,
 }
 
 impl HandleGate {
     fn new() -> Self {
         Self {
-            busy: Mutex::new(false),
+            state: Mutex::new(GateState {
+                busy: false,
+                retired: Vec::new(),
+            }),
             freed: Condvar::new(),
         }
-    }
-
-    fn try_acquire(&self) -> Option<HandleGuard<'_>> {
-        let mut busy = lock(&self.busy);
-        if *busy {
-            return None;
-        }
-        *busy = true;
-        Some(HandleGuard { gate: self })
-    }
-
-    /// Waits for the gate until `deadline` (`None`: without limit).
-    fn acquire(&self, deadline: Option<Instant>) -> Option<HandleGuard<'_>> {
-        let mut busy = lock(&self.busy);
-        while *busy {
-            busy = match deadline {
-                None => self
-                    .freed
-                    .wait(busy)
-                    .unwrap_or_else(PoisonError::into_inner),
-                Some(deadline) => {
-                    let now = Instant::now();
-                    if now >= deadline {
-                        return None;
-                    }
-                    self.freed
-                        .wait_timeout(busy, deadline - now)
-                        .unwrap_or_else(PoisonError::into_inner)
-                        .0
-                }
-            };
-        }
-        *busy = true;
-        Some(HandleGuard { gate: self })
     }
 }
 
 impl Drop for HandleGuard<'_> {
     fn drop(&mut self) {
-        *lock(&self.gate.busy) = false;
-        self.gate.freed.notify_one();
+        let gate = &self.inner.gate;
+        loop {
+            // Checked and cleared under the same lock that `retire` pushes
+            // under, so no retired subscription is ever left behind.
+            let batch = {
+                let mut state = lock(&gate.state);
+                if state.retired.is_empty() {
+                    state.busy = false;
+                    break;
+                }
+                std::mem::take(&mut state.retired)
+            };
+            for r in batch {
+                // SAFETY: we still hold the gate (`busy`), so no lcm_handle
+                // is running.
+                unsafe { self.inner.finish(r) };
+            }
+        }
+        gate.freed.notify_one();
     }
 }
 
@@ -156,9 +158,9 @@ pub(crate) struct Retired {
 }
 
 // SAFETY: the pointers in `Retired` are used only by `Inner::finish`, which
-// runs under the handle gate or in `Inner::drop`, so moving a `Retired` between
-// threads never lets two threads use them at once. The userdata it frees is a
-// `Sink<I>` with `I: Send`.
+// runs while holding the handle gate or in `Inner::drop`, so moving a
+// `Retired` between threads never lets two threads use them at once. The
+// userdata it frees is a `Sink<I>` with `I: Send`.
 unsafe impl Send for Retired {}
 
 // SAFETY: liblcm 1.3 guards its handler tables (subscribe, unsubscribe,
@@ -178,6 +180,42 @@ impl Inner {
         self.ptr.as_ptr()
     }
 
+    fn try_acquire(&self) -> Option<HandleGuard<'_>> {
+        let mut state = lock(&self.gate.state);
+        if state.busy {
+            return None;
+        }
+        state.busy = true;
+        Some(HandleGuard { inner: self })
+    }
+
+    /// Waits for the gate until `deadline` (`None`: without limit).
+    fn acquire(&self, deadline: Option<Instant>) -> Option<HandleGuard<'_>> {
+        let mut state = lock(&self.gate.state);
+        while state.busy {
+            state = match deadline {
+                None => self
+                    .gate
+                    .freed
+                    .wait(state)
+                    .unwrap_or_else(PoisonError::into_inner),
+                Some(deadline) => {
+                    let now = Instant::now();
+                    if now >= deadline {
+                        return None;
+                    }
+                    self.gate
+                        .freed
+                        .wait_timeout(state, deadline - now)
+                        .unwrap_or_else(PoisonError::into_inner)
+                        .0
+                }
+            };
+        }
+        state.busy = true;
+        Some(HandleGuard { inner: self })
+    }
+
     /// Unsubscribes and frees one retired subscription.
     ///
     /// # Safety
@@ -195,38 +233,28 @@ impl Inner {
         unsafe { (r.free)(r.userdata) };
     }
 
-    /// Finishes every retired subscription. Taking the guard proves that no
-    /// `lcm_handle` is running.
-    fn reap(&self, _guard: &HandleGuard<'_>) {
-        let retired = std::mem::take(&mut *lock(&self.retired));
-        for r in retired {
-            // SAFETY: the gate is held (the guard), so no dispatch runs.
-            unsafe { self.finish(r) };
-        }
-    }
-
-    /// Called when a subscription is dropped: unsubscribe now if no thread
-    /// is handling, else leave it for that thread (it may be inside our
-    /// callback right now, so the userdata must not be freed yet).
+    /// Called when a subscription is dropped. If another thread holds the
+    /// gate it may be inside this subscription's callback right now, so the
+    /// work is left to it (its guard's drop); otherwise done here.
     pub(crate) fn retire(&self, r: Retired) {
-        lock(&self.retired).push(r);
-        if let Some(guard) = self.gate.try_acquire() {
-            self.reap(&guard);
+        let mut state = lock(&self.gate.state);
+        state.retired.push(r);
+        if state.busy {
+            return;
         }
+        state.busy = true;
+        drop(state);
+        // Dropping the guard finishes `r` and reopens the gate.
+        drop(HandleGuard { inner: self });
     }
 
     /// One `lcm_handle`, optionally waiting at most `timeout` for input.
+    /// The guard proves this thread holds the gate.
     fn handle_locked(
         &self,
-        guard: &HandleGuard<'_>,
+        _guard: &HandleGuard<'_>,
         timeout: Option<Duration>,
     ) -> Result<bool, LcmError> {
-        let result = self.handle_inner(timeout);
-        self.reap(guard);
-        result
-    }
-
-    fn handle_inner(&self, timeout: Option<Duration>) -> Result<bool, LcmError> {
         if let Some(timeout) = timeout {
             if !self.wait_readable(timeout)? {
                 return Ok(false);
@@ -291,7 +319,7 @@ impl Inner {
 
 impl Drop for Inner {
     fn drop(&mut self) {
-        let retired = std::mem::take(&mut *lock(&self.retired));
+        let retired = std::mem::take(&mut lock(&self.gate.state).retired);
         for r in retired {
             // SAFETY: we are the last reference, so no lcm_handle is running.
             unsafe { self.finish(r) };
@@ -333,7 +361,6 @@ impl Lcm {
                 ptr,
                 url: url.to_owned(),
                 gate: HandleGate::new(),
-                retired: Mutex::new(Vec::new()),
                 max_message_size: AtomicUsize::new(DEFAULT_MAX_MESSAGE_SIZE),
                 encode_buf: Mutex::new(Vec::new()),
             }),
@@ -461,7 +488,7 @@ impl Lcm {
     /// Waits (without limit) for the next message and dispatches it into
     /// the matching subscriptions' queues.
     pub fn handle(&self) -> Result<(), LcmError> {
-        let guard = self.inner.gate.acquire(None).expect("no deadline");
+        let guard = self.inner.acquire(None).expect("no deadline");
         self.inner.handle_locked(&guard, None).map(|_| ())
     }
 
@@ -470,7 +497,7 @@ impl Lcm {
     /// message was dispatched. `Duration::ZERO` only handles what is ready.
     pub fn handle_timeout(&self, timeout: Duration) -> Result<bool, LcmError> {
         let deadline = Instant::now().checked_add(timeout);
-        let Some(guard) = self.inner.gate.acquire(deadline) else {
+        let Some(guard) = self.inner.acquire(deadline) else {
             return Ok(false);
         };
         let remaining = deadline.map_or(timeout, |d| d.saturating_duration_since(Instant::now()));

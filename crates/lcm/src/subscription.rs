@@ -263,7 +263,7 @@ impl<I: Send + 'static> SubCore<I> {
                 Some(d) => d.saturating_duration_since(Instant::now()),
                 None => Duration::MAX,
             };
-            match self.lcm.gate.try_acquire() {
+            match self.lcm.try_acquire() {
                 Some(guard) => {
                     self.lcm.handle_locked(&guard, Some(remaining))?;
                 }
@@ -335,7 +335,10 @@ macro_rules! queue_methods {
     };
 }
 
-/// A typed subscription. Dropping it unsubscribes.
+/// A typed subscription. Dropping it unsubscribes; if another thread is
+/// inside a handle call at that moment (possibly running this very
+/// subscription's callback), liblcm is told when that call returns, and
+/// the callback state is freed only then.
 ///
 /// Items are `Err` when a message on a matching channel does not decode as
 /// `T` (wrong fingerprint, truncated body...), so mismatches are visible.
@@ -358,7 +361,8 @@ impl<T: Message + Send + 'static> std::fmt::Debug for Subscription<T> {
     }
 }
 
-/// An untyped subscription yielding raw bytes. Dropping it unsubscribes.
+/// An untyped subscription yielding raw bytes. Dropping it unsubscribes
+/// (see [`Subscription`] for when exactly).
 pub struct RawSubscription {
     core: SubCore<RawMessage>,
 }
