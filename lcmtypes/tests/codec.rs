@@ -219,3 +219,23 @@ fn registry_finds_types_by_fingerprint() {
     assert!(lcmtypes::type_of(&[0u8; 8]).is_none());
     assert_eq!(lcmtypes::ALL_TYPES.len(), 13);
 }
+
+#[test]
+fn rows_of_length_zero_decode_but_their_count_is_bounded() {
+    // Found by the lcm-gen interop tests: rows that take no bytes are legal.
+    let mut m = grasp_candidates_t {
+        grid_rows: 5,
+        grid_cols: 0,
+        probability: vec![Vec::new(); 5],
+        ..Default::default()
+    };
+    assert_eq!(grasp_candidates_t::decode(&m.encode().unwrap()).unwrap(), m);
+
+    let rows = lcm_codec::MAX_EMPTY_ELEMENTS as usize + 1;
+    m.grid_rows = rows as i32;
+    m.probability = vec![Vec::new(); rows];
+    assert!(matches!(
+        grasp_candidates_t::decode(&m.encode().unwrap()).unwrap_err(),
+        DecodeError::TooManyEmptyElements { field: "stair.grasp_candidates_t.probability", .. }
+    ));
+}

@@ -219,7 +219,11 @@ fn emit_constants(out: &mut String, schema: &Schema) {
     for def in schema.structs().filter(|d| !d.constants.is_empty()) {
         let sep = if first_type { "" } else { ", " };
         first_type = false;
-        let _ = writeln!(out, "    fputs(\"{sep}\\\"{}\\\": {{\", stdout);", def.full_name());
+        let _ = writeln!(
+            out,
+            "    fputs(\"{sep}\\\"{}\\\": {{\", stdout);",
+            def.full_name()
+        );
         let upper = c_name(&def.full_name()).to_uppercase();
         for (i, k) in def.constants.iter().enumerate() {
             let sep = if i == 0 { "" } else { ", " };

@@ -56,14 +56,20 @@ impl Cmp<'_> {
 
     fn structure(&mut self, def: &StructDef, e: &Value, a: &Value, path: &str) {
         let (Some(eo), Some(ao)) = (e.as_object(), a.as_object()) else {
-            self.fail(path, format!("expected an object, got {} vs {}", short(e), short(a)));
+            self.fail(
+                path,
+                format!("expected an object, got {} vs {}", short(e), short(a)),
+            );
             return;
         };
         let want: Vec<&str> = def.members.iter().map(|m| m.name.as_str()).collect();
         for (side, obj) in [("expected", eo), ("actual", ao)] {
             let keys: Vec<&str> = obj.keys().map(String::as_str).collect();
             if keys != want {
-                self.fail(path, format!("{side} fields are {keys:?}, the .lcm order is {want:?}"));
+                self.fail(
+                    path,
+                    format!("{side} fields are {keys:?}, the .lcm order is {want:?}"),
+                );
             }
         }
         for m in &def.members {
@@ -84,11 +90,17 @@ impl Cmp<'_> {
             return;
         }
         let (Some(ea), Some(aa)) = (e.as_array(), a.as_array()) else {
-            self.fail(path, format!("expected arrays, got {} vs {}", short(e), short(a)));
+            self.fail(
+                path,
+                format!("expected arrays, got {} vs {}", short(e), short(a)),
+            );
             return;
         };
         if ea.len() != aa.len() {
-            self.fail(path, format!("{} elements expected, {} found", ea.len(), aa.len()));
+            self.fail(
+                path,
+                format!("{} elements expected, {} found", ea.len(), aa.len()),
+            );
             return;
         }
         for (i, (ev, av)) in ea.iter().zip(aa).enumerate() {
@@ -105,9 +117,10 @@ impl Cmp<'_> {
                 .and_then(|s| base64::engine::general_purpose::STANDARD.decode(s).ok())
         };
         match (decode(e), decode(a)) {
-            (Some(eb), Some(ab)) if eb.len() != ab.len() => {
-                self.fail(path, format!("{} bytes expected, {} found", eb.len(), ab.len()))
-            }
+            (Some(eb), Some(ab)) if eb.len() != ab.len() => self.fail(
+                path,
+                format!("{} bytes expected, {} found", eb.len(), ab.len()),
+            ),
             (Some(eb), Some(ab)) => match eb.iter().zip(&ab).position(|(x, y)| x != y) {
                 Some(i) => self.fail(
                     path,
@@ -118,7 +131,10 @@ impl Cmp<'_> {
                     format!("same bytes, different base64: {} vs {}", short(e), short(a)),
                 ),
             },
-            _ => self.fail(path, format!("expected base64 strings, got {} vs {}", short(e), short(a))),
+            _ => self.fail(
+                path,
+                format!("expected base64 strings, got {} vs {}", short(e), short(a)),
+            ),
         }
     }
 
@@ -150,7 +166,12 @@ impl Cmp<'_> {
             };
             self.fail(
                 path,
-                format!("{} {} expected, {} found{detail}", p.name(), short(e), short(a)),
+                format!(
+                    "{} {} expected, {} found{detail}",
+                    p.name(),
+                    short(e),
+                    short(a)
+                ),
             );
         }
     }
@@ -178,7 +199,10 @@ mod tests {
         other["orientation"][2] = json!(-0.0);
         let d = compare(schema, "stair.pose_t", &pose, &other);
         assert_eq!(d.len(), 1, "{d:?}");
-        assert!(d[0].starts_with("orientation[2]: double 0.0 expected, -0.0 found"), "{d:?}");
+        assert!(
+            d[0].starts_with("orientation[2]: double 0.0 expected, -0.0 found"),
+            "{d:?}"
+        );
         // Integer-looking floats are the same number.
         other["orientation"][2] = json!(0);
         assert!(compare(schema, "stair.pose_t", &pose, &other).is_empty());

@@ -72,8 +72,12 @@ pub fn cases(type_name: &str) -> Vec<Result<Case, String>> {
         let (json, rust_problem) = match (info.decode_json)(&bytes) {
             Ok(json) => {
                 let diff = compare(schema(), type_name, &sample, &json);
-                let problem = (!diff.is_empty())
-                    .then(|| format!("Rust's encode/decode changed the sample:\n    {}", diff.join("\n    ")));
+                let problem = (!diff.is_empty()).then(|| {
+                    format!(
+                        "Rust's encode/decode changed the sample:\n    {}",
+                        diff.join("\n    ")
+                    )
+                });
                 (json, problem)
             }
             Err(e) => (
@@ -105,9 +109,13 @@ pub struct Foreign {
 impl Foreign {
     /// Parse a dumper's `{"fingerprint": ..., "message": ...}` (or `{"error": ...}`) line.
     pub fn parse(line: &str, encoded: Vec<u8>) -> Result<Self, String> {
-        let v: Value = serde_json::from_str(line).map_err(|e| format!("dumper printed invalid JSON ({e}):\n{line}"))?;
+        let v: Value = serde_json::from_str(line)
+            .map_err(|e| format!("dumper printed invalid JSON ({e}):\n{line}"))?;
         if let Some(err) = v.get("error") {
-            return Err(format!("dumper failed: {}", err.as_str().unwrap_or(&err.to_string())));
+            return Err(format!(
+                "dumper failed: {}",
+                err.as_str().unwrap_or(&err.to_string())
+            ));
         }
         let fingerprint = v
             .get("fingerprint")
@@ -200,7 +208,11 @@ pub fn report(lang: &str, checked: usize, failures: &[String]) {
 
 /// Run every case of every type in `types` through `run` (which returns the
 /// foreign result for a case) and check it; panics listing all failures.
-pub fn check_all(lang: &str, types: &[&StructDef], mut run: impl FnMut(&[Case]) -> Vec<Result<Foreign, String>>) {
+pub fn check_all(
+    lang: &str,
+    types: &[&StructDef],
+    mut run: impl FnMut(&[Case]) -> Vec<Result<Foreign, String>>,
+) {
     let mut all = Vec::new();
     let mut failures = Vec::new();
     for def in types {
@@ -214,7 +226,9 @@ pub fn check_all(lang: &str, types: &[&StructDef], mut run: impl FnMut(&[Case]) 
     let results = run(&all);
     assert_eq!(results.len(), all.len(), "one result per case");
     for (case, result) in all.iter().zip(results) {
-        let outcome = result.map_err(|e| format!("{}: {e}", case.describe())).and_then(|f| check(lang, case, &f));
+        let outcome = result
+            .map_err(|e| format!("{}: {e}", case.describe()))
+            .and_then(|f| check(lang, case, &f));
         if let Err(e) = outcome {
             failures.push(e);
         }
@@ -230,9 +244,15 @@ pub fn lcm_constants(types: &[&StructDef]) -> Value {
         let mut m = Map::new();
         for c in &def.constants {
             let v = match c.ty {
-                Primitive::Float => Value::from(c.value.parse::<f32>().expect("checked by lcm-gen") as f64),
-                Primitive::Double => Value::from(c.value.parse::<f64>().expect("checked by lcm-gen")),
-                _ => Value::from(parse_int(&c.value).unwrap_or_else(|| panic!("bad constant {}", c.value))),
+                Primitive::Float => {
+                    Value::from(c.value.parse::<f32>().expect("checked by lcm-gen") as f64)
+                }
+                Primitive::Double => {
+                    Value::from(c.value.parse::<f64>().expect("checked by lcm-gen"))
+                }
+                _ => Value::from(
+                    parse_int(&c.value).unwrap_or_else(|| panic!("bad constant {}", c.value)),
+                ),
             };
             m.insert(c.name.clone(), v);
         }
@@ -247,7 +267,10 @@ pub fn rust_constants(types: &[&StructDef]) -> Value {
     for (ty, name, v) in crate::typed::rust_constants() {
         if types.iter().any(|d| d.full_name() == ty) {
             let entry = out.entry(ty).or_insert_with(|| Value::Object(Map::new()));
-            entry.as_object_mut().expect("an object").insert(name.to_string(), v);
+            entry
+                .as_object_mut()
+                .expect("an object")
+                .insert(name.to_string(), v);
         }
     }
     Value::Object(out)
@@ -263,18 +286,24 @@ pub fn check_constants(lang: &str, types: &[&StructDef], foreign: &Value) -> Res
     let exp_types: Vec<&String> = exp.keys().collect();
     let got_types: Vec<&String> = got.keys().collect();
     if exp_types != got_types {
-        problems.push(format!("types with constants: {lang} has {got_types:?}, the .lcm files {exp_types:?}"));
+        problems.push(format!(
+            "types with constants: {lang} has {got_types:?}, the .lcm files {exp_types:?}"
+        ));
     }
     for (ty, consts) in exp {
         for (name, want) in consts.as_object().expect("an object") {
             let have = got.get(ty).and_then(|c| c.get(name));
             let same = match (have, want) {
-                (Some(h), w) if w.is_f64() => h.as_f64().map(f64::to_bits) == w.as_f64().map(f64::to_bits),
+                (Some(h), w) if w.is_f64() => {
+                    h.as_f64().map(f64::to_bits) == w.as_f64().map(f64::to_bits)
+                }
                 (Some(h), w) => h.as_i64().is_some() && h.as_i64() == w.as_i64(),
                 (None, _) => false,
             };
             if !same {
-                problems.push(format!("{ty}.{name}: {lang} says {have:?}, the .lcm file {want}"));
+                problems.push(format!(
+                    "{ty}.{name}: {lang} says {have:?}, the .lcm file {want}"
+                ));
             }
         }
     }

@@ -83,7 +83,11 @@ pub fn emit(types: &[&StructDef]) -> String {
 
 fn emit_dump(out: &mut String, def: &StructDef) {
     let full = def.full_name();
-    let _ = writeln!(out, "\n    static void dump_{}(StringBuilder sb, {full} p) {{", mangle(&full));
+    let _ = writeln!(
+        out,
+        "\n    static void dump_{}(StringBuilder sb, {full} p) {{",
+        mangle(&full)
+    );
     out.push_str("        sb.append('{');\n");
     for (i, m) in def.members.iter().enumerate() {
         let sep = if i == 0 { "" } else { ", " };
@@ -108,7 +112,9 @@ fn value(out: &mut String, ty: &TypeRef, expr: &str, dims: &[Dim], depth: usize)
             TypeRef::Primitive(p) => match p {
                 Primitive::Int8 => format!("sb.append((int) {expr});"),
                 Primitive::Byte => format!("sb.append({expr} & 0xff);"),
-                Primitive::Int16 | Primitive::Int32 | Primitive::Int64 => format!("sb.append({expr});"),
+                Primitive::Int16 | Primitive::Int32 | Primitive::Int64 => {
+                    format!("sb.append({expr});")
+                }
                 Primitive::Float | Primitive::Double => format!("putDouble(sb, (double) {expr});"),
                 Primitive::String => format!("putString(sb, {expr});"),
                 Primitive::Boolean => format!("sb.append({expr} ? \"true\" : \"false\");"),
@@ -171,7 +177,9 @@ fn emit_run(out: &mut String, types: &[&StructDef]) {
 }
 
 fn emit_constants(out: &mut String, types: &[&StructDef]) {
-    out.push_str("\n    static String constants() {\n        StringBuilder sb = new StringBuilder(\"{\");\n");
+    out.push_str(
+        "\n    static String constants() {\n        StringBuilder sb = new StringBuilder(\"{\");\n",
+    );
     let mut first_type = true;
     for def in types.iter().filter(|d| !d.constants.is_empty()) {
         let sep = if first_type { "" } else { ", " };
@@ -182,7 +190,9 @@ fn emit_constants(out: &mut String, types: &[&StructDef]) {
             let sep = if i == 0 { "" } else { ", " };
             let _ = writeln!(out, "        sb.append(\"{sep}\\\"{}\\\": \");", k.name);
             let line = match k.ty {
-                Primitive::Float | Primitive::Double => format!("putDouble(sb, (double) {full}.{});", k.name),
+                Primitive::Float | Primitive::Double => {
+                    format!("putDouble(sb, (double) {full}.{});", k.name)
+                }
                 _ => format!("sb.append((long) {full}.{});", k.name),
             };
             let _ = writeln!(out, "        {line}");

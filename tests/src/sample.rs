@@ -65,11 +65,21 @@ pub fn sample(schema: &Schema, type_name: &str, rng: &mut ChaCha8Rng) -> Value {
 }
 
 /// A random JSON message of `type_name`. Panics if the type is not in `schema`.
-pub fn sample_with(schema: &Schema, type_name: &str, rng: &mut ChaCha8Rng, config: &SampleConfig) -> Value {
+pub fn sample_with(
+    schema: &Schema,
+    type_name: &str,
+    rng: &mut ChaCha8Rng,
+    config: &SampleConfig,
+) -> Value {
     let def = schema
         .get(type_name)
         .unwrap_or_else(|| panic!("type {type_name} is not in the schema"));
-    Gen { schema, rng, config }.structure(def, 0)
+    Gen {
+        schema,
+        rng,
+        config,
+    }
+    .structure(def, 0)
 }
 
 /// Names of the members that size some array of `def`.
@@ -118,7 +128,13 @@ impl Gen<'_> {
         Value::Object(obj)
     }
 
-    fn member(&mut self, m: &Member, dims: &[Dim], lengths: &HashMap<&str, usize>, depth: usize) -> Value {
+    fn member(
+        &mut self,
+        m: &Member,
+        dims: &[Dim],
+        lengths: &HashMap<&str, usize>,
+        depth: usize,
+    ) -> Value {
         let Some((dim, rest)) = dims.split_first() else {
             return self.scalar(&m.ty, depth);
         };
@@ -130,7 +146,11 @@ impl Gen<'_> {
             let bytes: Vec<u8> = (0..n).map(|_| self.rng.gen()).collect();
             return Value::String(base64::engine::general_purpose::STANDARD.encode(bytes));
         }
-        Value::Array((0..n).map(|_| self.member(m, rest, lengths, depth)).collect())
+        Value::Array(
+            (0..n)
+                .map(|_| self.member(m, rest, lengths, depth))
+                .collect(),
+        )
     }
 
     fn scalar(&mut self, ty: &TypeRef, depth: usize) -> Value {
@@ -234,7 +254,9 @@ impl Gen<'_> {
     }
 
     fn string(&mut self) -> String {
-        const AWKWARD: &[char] = &['"', '\\', '/', '\n', '\r', '\t', '\u{1}', '\u{1f}', '\u{7f}', ' '];
+        const AWKWARD: &[char] = &[
+            '"', '\\', '/', '\n', '\r', '\t', '\u{1}', '\u{1f}', '\u{7f}', ' ',
+        ];
         if self.rng.gen_bool(0.25) {
             return String::new();
         }
@@ -270,7 +292,8 @@ mod tests {
             let a = sample(schema(), &name, &mut rng_for(&name, 7));
             let b = sample(schema(), &name, &mut rng_for(&name, 7));
             assert_eq!(a, b, "{name}");
-            let info = crate::schemas::type_info(&name).unwrap_or_else(|| panic!("no TypeInfo for {name}"));
+            let info = crate::schemas::type_info(&name)
+                .unwrap_or_else(|| panic!("no TypeInfo for {name}"));
             // from_json checks every length field against its array on encode.
             (info.encode_json)(&a).unwrap_or_else(|e| panic!("{name}: {e}\n{a:#}"));
         }

@@ -12,9 +12,7 @@ pub const LCM_JAR: &str = "/usr/share/java/lcm.jar";
 
 fn missing(tool: &str, why: &str) -> String {
     let extra = if tool == "gcc" { " gcc" } else { "" };
-    format!(
-        "the interop tests need `{tool}`, which {why}; install it with: {INSTALL_HINT}{extra}"
-    )
+    format!("the interop tests need `{tool}`, which {why}; install it with: {INSTALL_HINT}{extra}")
 }
 
 /// Check that `tool` runs (`tool args...` exits successfully).
@@ -45,7 +43,10 @@ pub fn lcm_c_flags() -> Result<Vec<String>, String> {
     if !out.status.success() {
         return Err(missing(
             "liblcm (pkg-config lcm)",
-            &format!("pkg-config does not know: {}", String::from_utf8_lossy(&out.stderr).trim()),
+            &format!(
+                "pkg-config does not know: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            ),
         ));
     }
     Ok(String::from_utf8_lossy(&out.stdout)
@@ -98,7 +99,9 @@ pub fn files_with_suffix(dir: &Path, suffix: &str) -> Result<Vec<PathBuf>, Strin
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
         for entry in std::fs::read_dir(&d).map_err(|e| format!("reading {}: {e}", d.display()))? {
-            let path = entry.map_err(|e| format!("reading {}: {e}", d.display()))?.path();
+            let path = entry
+                .map_err(|e| format!("reading {}: {e}", d.display()))?
+                .path();
             if path.is_dir() {
                 stack.push(path);
             } else if path.to_string_lossy().ends_with(suffix) {

@@ -16,9 +16,13 @@ pub struct Typed {
     pub check_decode: fn(&Value, &[u8]) -> Result<(), String>,
 }
 
-fn check_decode<T: Message + PartialEq + Debug>(sample: &Value, foreign: &[u8]) -> Result<(), String> {
+fn check_decode<T: Message + PartialEq + Debug>(
+    sample: &Value,
+    foreign: &[u8],
+) -> Result<(), String> {
     let original = T::from_json(sample).map_err(|e| format!("from_json of the sample: {e}"))?;
-    let decoded = T::decode(foreign).map_err(|e| format!("Message::decode of the foreign encoding: {e}"))?;
+    let decoded =
+        T::decode(foreign).map_err(|e| format!("Message::decode of the foreign encoding: {e}"))?;
     if decoded != original {
         return Err(format!(
             "Message::decode of the foreign encoding differs from the original:\n  decoded:  {decoded:?}\n  original: {original:?}"

@@ -34,7 +34,10 @@ fn build() -> Result<Dumper, String> {
     let gen = dir.path().join("gen");
     std::fs::create_dir(&gen).map_err(|e| format!("creating {}: {e}", gen.display()))?;
     let g = gen.to_str().ok_or("temporary path is not UTF-8")?;
-    tools::lcm_gen(&["-c", "--c-cpath", g, "--c-hpath", g], schemas::lcm_files())?;
+    tools::lcm_gen(
+        &["-c", "--c-cpath", g, "--c-hpath", g],
+        schemas::lcm_files(),
+    )?;
 
     let source = dir.path().join("dumper.c");
     std::fs::write(&source, c_dumper::emit(schemas::schema()))
@@ -49,7 +52,12 @@ fn build() -> Result<Dumper, String> {
         .args(tools::files_with_suffix(&gen, ".c")?)
         .args(&flags)
         .arg("-lm");
-    tools::run(&mut gcc).map_err(|e| format!("compiling the C dumper (kept in {}): {e}", dir.path().display()))?;
+    tools::run(&mut gcc).map_err(|e| {
+        format!(
+            "compiling the C dumper (kept in {}): {e}",
+            dir.path().display()
+        )
+    })?;
     Ok(Dumper { dir, exe })
 }
 
@@ -59,8 +67,14 @@ fn run_case(work: &Path, case: &Case) -> Result<Foreign, String> {
     let input = work.join(format!("{}.in", case.id()));
     let output = work.join(format!("{}.out", case.id()));
     std::fs::write(&input, &case.bytes).map_err(|e| format!("writing {}: {e}", input.display()))?;
-    let out = tools::run(Command::new(&d.exe).arg(&case.type_name).arg(&input).arg(&output))?;
-    let encoded = std::fs::read(&output).map_err(|e| format!("reading {}: {e}", output.display()))?;
+    let out = tools::run(
+        Command::new(&d.exe)
+            .arg(&case.type_name)
+            .arg(&input)
+            .arg(&output),
+    )?;
+    let encoded =
+        std::fs::read(&output).map_err(|e| format!("reading {}: {e}", output.display()))?;
     Foreign::parse(String::from_utf8_lossy(&out.stdout).trim(), encoded)
 }
 
@@ -78,7 +92,11 @@ fn check_package(package: &str) {
 
 #[test]
 fn c_agrees_with_rust_on_every_stair_type() {
-    assert_eq!(schemas::package("stair").len(), 13, "the stair schema has 13 structs");
+    assert_eq!(
+        schemas::package("stair").len(),
+        13,
+        "the stair schema has 13 structs"
+    );
     check_package("stair");
 }
 
@@ -91,9 +109,14 @@ fn c_agrees_with_rust_on_every_stair_test_type() {
 fn c_constants_match_the_lcm_files_and_rust() {
     let d = dumper();
     let out = tools::run(Command::new(&d.exe).arg("--constants")).unwrap_or_else(|e| panic!("{e}"));
-    let printed: serde_json::Value = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("dumper --constants printed invalid JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)));
+    let printed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "dumper --constants printed invalid JSON ({e}): {}",
+            String::from_utf8_lossy(&out.stdout)
+        )
+    });
     let types: Vec<_> = schemas::schema().structs().collect();
     interop::check_constants("C", &types, &printed).unwrap_or_else(|e| panic!("{e}"));
-    interop::check_constants("Rust", &types, &interop::rust_constants(&types)).unwrap_or_else(|e| panic!("{e}"));
+    interop::check_constants("Rust", &types, &interop::rust_constants(&types))
+        .unwrap_or_else(|e| panic!("{e}"));
 }

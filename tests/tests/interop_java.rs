@@ -31,7 +31,10 @@ fn java_can_compile(def: &StructDef) -> bool {
 }
 
 fn java_types() -> Vec<&'static StructDef> {
-    schemas::schema().structs().filter(|d| java_can_compile(d)).collect()
+    schemas::schema()
+        .structs()
+        .filter(|d| java_can_compile(d))
+        .collect()
 }
 
 #[test]
@@ -80,12 +83,17 @@ fn build() -> Result<Dumper, String> {
         })
         .cloned()
         .collect();
-    assert_eq!(files.len(), types.len(), "one .lcm file per type, named after it");
+    assert_eq!(
+        files.len(),
+        types.len(),
+        "one .lcm file per type, named after it"
+    );
     let g = gen.to_str().ok_or("temporary path is not UTF-8")?;
     tools::lcm_gen(&["-j", "--jpath", g], &files)?;
 
     let source = gen.join(format!("{}.java", java_dumper::CLASS));
-    std::fs::write(&source, java_dumper::emit(&types)).map_err(|e| format!("writing {}: {e}", source.display()))?;
+    std::fs::write(&source, java_dumper::emit(&types))
+        .map_err(|e| format!("writing {}: {e}", source.display()))?;
     let mut javac = Command::new("javac");
     javac
         .args(["-nowarn", "-encoding", "UTF-8", "-d"])
@@ -93,7 +101,12 @@ fn build() -> Result<Dumper, String> {
         .arg("-cp")
         .arg(&jar)
         .args(tools::files_with_suffix(&gen, ".java")?);
-    tools::run(&mut javac).map_err(|e| format!("compiling the Java dumper (kept in {}): {e}", dir.path().display()))?;
+    tools::run(&mut javac).map_err(|e| {
+        format!(
+            "compiling the Java dumper (kept in {}): {e}",
+            dir.path().display()
+        )
+    })?;
     let classpath = format!("{}:{}", classes.display(), jar.display());
     Ok(Dumper { dir, classpath })
 }
@@ -101,9 +114,14 @@ fn build() -> Result<Dumper, String> {
 fn java(d: &Dumper) -> Command {
     let mut cmd = Command::new("java");
     // Quick startup matters more than peak speed for a few hundred small messages.
-    cmd.args(["-XX:+UseSerialGC", "-XX:TieredStopAtLevel=1", "-Xshare:auto", "-cp"])
-        .arg(&d.classpath)
-        .arg(java_dumper::CLASS);
+    cmd.args([
+        "-XX:+UseSerialGC",
+        "-XX:TieredStopAtLevel=1",
+        "-Xshare:auto",
+        "-cp",
+    ])
+    .arg(&d.classpath)
+    .arg(java_dumper::CLASS);
     cmd
 }
 
@@ -111,7 +129,10 @@ fn java(d: &Dumper) -> Command {
 fn run_batch(cases: &[Case]) -> Vec<Result<Foreign, String>> {
     static BATCH: AtomicUsize = AtomicUsize::new(0);
     let d = dumper();
-    let work = d.dir.path().join(format!("batch{}", BATCH.fetch_add(1, Ordering::Relaxed)));
+    let work = d
+        .dir
+        .path()
+        .join(format!("batch{}", BATCH.fetch_add(1, Ordering::Relaxed)));
     std::fs::create_dir(&work).expect("a batch directory");
     let path = |case: &Case, ext: &str| -> PathBuf { work.join(format!("{}.{ext}", case.id())) };
     let mut jobs = String::new();
@@ -128,7 +149,10 @@ fn run_batch(cases: &[Case]) -> Vec<Result<Foreign, String>> {
     let (jobs_file, results_file) = (work.join("jobs.txt"), work.join("results.txt"));
     std::fs::write(&jobs_file, jobs).expect("writing the jobs file");
     if let Err(e) = tools::run(java(d).arg(&jobs_file).arg(&results_file)) {
-        return cases.iter().map(|_| Err(format!("the Java dumper failed: {e}"))).collect();
+        return cases
+            .iter()
+            .map(|_| Err(format!("the Java dumper failed: {e}")))
+            .collect();
     }
     let results = std::fs::read_to_string(&results_file).unwrap_or_default();
     let lines: Vec<&str> = results.lines().collect();
@@ -148,15 +172,24 @@ fn read(p: &Path) -> Result<Vec<u8>, String> {
 }
 
 fn check_package(package: &str) {
-    let types: Vec<&StructDef> = java_types().into_iter().filter(|d| d.package == package).collect();
+    let types: Vec<&StructDef> = java_types()
+        .into_iter()
+        .filter(|d| d.package == package)
+        .collect();
     assert!(!types.is_empty(), "no types in package {package}");
     interop::check_all("Java", &types, run_batch);
 }
 
 #[test]
 fn java_agrees_with_rust_on_every_stair_type() {
-    assert_eq!(schemas::package("stair").len(), 13, "the stair schema has 13 structs");
-    assert!(schemas::package("stair").iter().all(|d| java_can_compile(d)));
+    assert_eq!(
+        schemas::package("stair").len(),
+        13,
+        "the stair schema has 13 structs"
+    );
+    assert!(schemas::package("stair")
+        .iter()
+        .all(|d| java_can_compile(d)));
     check_package("stair");
 }
 

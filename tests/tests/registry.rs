@@ -9,7 +9,10 @@ use stair_tests::{interop, schemas, typed};
 fn lcmtypes_registers_exactly_the_stair_structs() {
     let mut registered: Vec<&str> = lcmtypes::ALL_TYPES.iter().map(|t| t.name).collect();
     registered.sort();
-    let defined: Vec<String> = schemas::package("stair").iter().map(|d| d.full_name()).collect();
+    let defined: Vec<String> = schemas::package("stair")
+        .iter()
+        .map(|d| d.full_name())
+        .collect();
     assert_eq!(registered, defined);
     assert_eq!(defined.len(), 13);
 }
@@ -24,7 +27,9 @@ fn every_struct_has_matching_type_info_and_typed_entry() {
         let typed = typed::typed(&name).unwrap_or_else(|| panic!("no typed entry for {name}"));
         assert_eq!((info.fingerprint, typed.fingerprint), (fp, fp), "{name}");
         // This crate's private copy of the stair types is the same wire type.
-        let copy = stair_tests::generated::ALL_TYPES.iter().find(|t| t.name == name);
+        let copy = stair_tests::generated::ALL_TYPES
+            .iter()
+            .find(|t| t.name == name);
         assert_eq!(copy.map(|t| t.fingerprint), Some(fp), "{name}");
     }
     assert_eq!(typed::TYPED.len(), schema.structs().count());
@@ -38,6 +43,6 @@ fn rust_constants_equal_the_lcm_values() {
     interop::check_constants("Rust", &types, &interop::rust_constants(&types)).unwrap();
     assert_eq!(stair_test::primitives_t::I64_MIN, i64::MIN);
     assert_eq!(stair_test::primitives_t::I32_HEX, i32::MAX);
-    assert_eq!(stair_test::primitives_t::F_PI, 3.14159f32);
+    assert_eq!(stair_test::primitives_t::F_TENTH, 0.1f32);
     assert_eq!(lcmtypes::stair::image_t::FORMAT_DEPTH_F32, 2);
 }

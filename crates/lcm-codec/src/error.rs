@@ -32,6 +32,12 @@ pub enum DecodeError {
         needed: u128,
         remaining: usize,
     },
+    #[error("{field}: array of {length} empty elements exceeds the limit of {limit}")]
+    TooManyEmptyElements {
+        field: &'static str,
+        length: i64,
+        limit: i64,
+    },
     #[error("{field}: string length {length} is invalid (it counts the terminating NUL, so must be >= 1)")]
     BadStringLength { field: &'static str, length: i32 },
     #[error("{field}: string is not terminated by NUL")]

@@ -12,7 +12,7 @@ mod reader;
 mod writer;
 
 pub use error::{DecodeError, EncodeError, JsonError};
-pub use reader::Reader;
+pub use reader::{Reader, MAX_EMPTY_ELEMENTS};
 pub use writer::{check_len, Writer};
 
 mod registry;

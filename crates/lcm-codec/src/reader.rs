@@ -1,5 +1,8 @@
 use crate::DecodeError;
 
+/// Most elements of zero wire size (e.g. rows of length 0) one array may hold.
+pub const MAX_EMPTY_ELEMENTS: i64 = 1 << 20;
+
 /// A bounds-checked cursor over an encoded message body.
 pub struct Reader<'a> {
     buf: &'a [u8],
@@ -86,15 +89,22 @@ impl<'a> Reader<'a> {
         if length < 0 {
             return Err(DecodeError::NegativeLength { field, length });
         }
-        // Zero-size elements still cost memory; counting each as one byte
-        // bounds the allocation by the message size.
-        let needed = length as u128 * min_element_size.max(1) as u128;
+        let needed = length as u128 * min_element_size as u128;
         if needed > self.remaining() as u128 {
             return Err(DecodeError::LengthExceedsBuffer {
                 field,
                 length,
                 needed,
                 remaining: self.remaining(),
+            });
+        }
+        // Elements that take no bytes on the wire (empty rows, empty structs)
+        // are legal, but still cost memory: bound their count instead.
+        if min_element_size == 0 && length > MAX_EMPTY_ELEMENTS {
+            return Err(DecodeError::TooManyEmptyElements {
+                field,
+                length,
+                limit: MAX_EMPTY_ELEMENTS,
             });
         }
         Ok(length as usize)
