@@ -625,45 +625,58 @@ fn echo_main() -> Result<()> {
         let _ = std::io::copy(&mut std::io::stdin().lock(), &mut std::io::sink());
         std::process::exit(0);
     });
-    let lcm = Lcm::new(&url)?;
-    let sub = lcm.subscribe_raw(&ping, 16)?;
+    let lcm = std::sync::Arc::new(Lcm::new(&url)?);
+    // Republish from inside the callback, on the bytes liblcm lends us, as the
+    // C echo does: no copy into a queue.
+    let relay = std::sync::Arc::clone(&lcm);
+    let failed = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let failed_in_callback = std::sync::Arc::clone(&failed);
+    let _sub = lcm.subscribe_with(&ping, move |_, _, data| {
+        if relay.publish_raw(&pong, data).is_err() {
+            failed_in_callback.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    })?;
     {
         let mut out = std::io::stdout().lock();
         writeln!(out, "ready")?;
         out.flush()?;
     }
     loop {
-        if let Some(msg) = sub.recv_timeout(&lcm, Duration::from_secs(1))? {
-            lcm.publish_raw(&pong, &msg.message)?;
+        lcm.handle_timeout(Duration::from_secs(1))?;
+        if failed.load(std::sync::atomic::Ordering::Relaxed) {
+            bail!("the echo could not republish on its PONG channel");
         }
     }
 }
+
+/// The tag (first 8 bytes) of the latest answer, written by the client's
+/// callback; 0 means none yet (tags start at 1).
+type LastTag = std::sync::Arc<std::sync::atomic::AtomicU64>;
 
 /// One round trip: publish `seq` on `ping`, wait for it on `pong`.
 /// `None` if no answer came within `timeout`.
 fn trip(
     lcm: &Lcm,
-    sub: &lcm::RawSubscription,
+    last: &LastTag,
     ping: &str,
     payload: &mut [u8],
     seq: u64,
     timeout: Duration,
 ) -> Result<Option<Duration>> {
-    let tag = seq.to_le_bytes();
-    payload[..8].copy_from_slice(&tag);
+    payload[..8].copy_from_slice(&seq.to_le_bytes());
     let t0 = Instant::now();
     let deadline = t0 + timeout;
     lcm.publish_raw(ping, payload)?;
     loop {
+        // Late answers to earlier trips carry smaller tags and are ignored.
+        if last.load(std::sync::atomic::Ordering::Relaxed) == seq {
+            return Ok(Some(t0.elapsed()));
+        }
         let left = deadline.saturating_duration_since(Instant::now());
         if left.is_zero() {
             return Ok(None);
         }
-        match sub.recv_timeout(lcm, left)? {
-            Some(msg) if msg.message.get(..8) == Some(&tag[..]) => return Ok(Some(t0.elapsed())),
-            Some(_) => {} // a late answer to an earlier trip
-            None => return Ok(None),
-        }
+        lcm.handle_timeout(left)?;
     }
 }
 
@@ -677,7 +690,14 @@ fn rust_client(
     warmup: u32,
 ) -> Result<Trips> {
     let lcm = Lcm::new(lcm::DEFAULT_URL)?;
-    let sub = lcm.subscribe_raw(pong, 16)?;
+    let last: LastTag = Default::default();
+    let record = std::sync::Arc::clone(&last);
+    let _sub = lcm.subscribe_with(pong, move |_, _, data| {
+        if let Some(tag) = data.get(..8) {
+            let tag = u64::from_le_bytes(tag.try_into().expect("8 bytes"));
+            record.store(tag, std::sync::atomic::Ordering::Relaxed);
+        }
+    })?;
     let mut buf: Vec<u8> = (0..payload.max(8))
         .map(|k| (k as u32).wrapping_mul(31) as u8)
         .collect();
@@ -685,7 +705,7 @@ fn rust_client(
     let mut synced = false;
     for _ in 0..SYNC_ATTEMPTS {
         seq += 1;
-        if trip(&lcm, &sub, ping, &mut buf, seq, SYNC_WAIT)?.is_some() {
+        if trip(&lcm, &last, ping, &mut buf, seq, SYNC_WAIT)?.is_some() {
             synced = true;
             break;
         }
@@ -696,14 +716,14 @@ fn rust_client(
     let mut out = Trips::default();
     for _ in 0..warmup {
         seq += 1;
-        if trip(&lcm, &sub, ping, &mut buf, seq, plan.trip_timeout)?.is_none() {
+        if trip(&lcm, &last, ping, &mut buf, seq, plan.trip_timeout)?.is_none() {
             out.warmup_lost += 1;
         }
     }
     out.samples_us.reserve(trips as usize);
     for _ in 0..trips {
         seq += 1;
-        match trip(&lcm, &sub, ping, &mut buf, seq, plan.trip_timeout)? {
+        match trip(&lcm, &last, ping, &mut buf, seq, plan.trip_timeout)? {
             Some(d) => out.samples_us.push(d.as_secs_f64() * 1e6),
             None => out.lost += 1,
         }

@@ -44,6 +44,11 @@ pub enum LcmError {
     Subscribe { pattern: String, url: String },
     #[error("subscription queue capacity for {pattern:?} must be at least 1")]
     ZeroCapacity { pattern: String },
+    #[error(
+        "handle called from inside a subscription callback on {url}: a callback may publish, \
+         but must not handle (liblcm does not allow recursive dispatch)"
+    )]
+    HandleInCallback { url: String },
     #[error("lcm_handle failed on {url}")]
     Handle { url: String },
     #[error("poll on the file descriptor of {url} failed: {source}")]

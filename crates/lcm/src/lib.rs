@@ -36,7 +36,7 @@ use std::time::{Duration, Instant};
 
 pub use error::{LcmError, RecvError};
 pub use lcm_codec::{self as codec, DecodeError, EncodeError, Message};
-pub use subscription::{RawMessage, RawSubscription, Received, Subscription};
+pub use subscription::{CallbackSubscription, RawMessage, RawSubscription, Received, Subscription};
 
 /// Default bus URL. `ttl=0` keeps traffic on this host; `recv_buf_size`
 /// asks for a 2 MiB socket buffer because a 640x480 RGB image (~0.9 MB,
@@ -64,6 +64,27 @@ const MIN_SENSIBLE_RMEM_MAX: u64 = 1 << 20;
 /// How long `recv_timeout` waits for another thread's dispatch before
 /// checking whether it may call `lcm_handle` itself.
 const HANDOFF_POLL: Duration = Duration::from_millis(5);
+
+thread_local! {
+    /// Set while this thread is inside `lcm_handle`, i.e. running callbacks.
+    static DISPATCHING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Marks the current thread as dispatching until dropped.
+struct DispatchMark;
+
+impl DispatchMark {
+    fn enter() -> Self {
+        DISPATCHING.with(|d| d.set(true));
+        DispatchMark
+    }
+}
+
+impl Drop for DispatchMark {
+    fn drop(&mut self) {
+        DISPATCHING.with(|d| d.set(false));
+    }
+}
 
 /// `lcm_create` re-initialises static provider tables inside liblcm; two
 /// concurrent calls would race on them.
@@ -103,6 +124,9 @@ struct HandleGate {
 
 struct GateState {
     busy: bool,
+    /// Threads blocked in `acquire`; the condvar is signalled only when
+    /// there are some, since every notify costs a futex syscall.
+    waiters: usize,
     /// Subscriptions dropped while the gate was held; whoever holds it
     /// unsubscribes and frees them before letting go.
     retired: Vec<Retired>,
@@ -119,6 +143,7 @@ impl HandleGate {
         Self {
             state: Mutex::new(GateState {
                 busy: false,
+                waiters: 0,
                 retired: Vec::new(),
             }),
             freed: Condvar::new(),
@@ -129,14 +154,14 @@ impl HandleGate {
 impl Drop for HandleGuard<'_> {
     fn drop(&mut self) {
         let gate = &self.inner.gate;
-        loop {
+        let wake = loop {
             // Checked and cleared under the same lock that `retire` pushes
             // under, so no retired subscription is ever left behind.
             let batch = {
                 let mut state = lock(&gate.state);
                 if state.retired.is_empty() {
                     state.busy = false;
-                    break;
+                    break state.waiters > 0;
                 }
                 std::mem::take(&mut state.retired)
             };
@@ -145,8 +170,10 @@ impl Drop for HandleGuard<'_> {
                 // is running.
                 unsafe { self.inner.finish(r) };
             }
+        };
+        if wake {
+            gate.freed.notify_one();
         }
-        gate.freed.notify_one();
     }
 }
 
@@ -180,6 +207,17 @@ impl Inner {
         self.ptr.as_ptr()
     }
 
+    /// Handling from inside a callback would wait on the gate this thread
+    /// already holds: refuse instead of deadlocking.
+    pub(crate) fn refuse_if_dispatching(&self) -> Result<(), LcmError> {
+        if DISPATCHING.with(|d| d.get()) {
+            return Err(LcmError::HandleInCallback {
+                url: self.url.clone(),
+            });
+        }
+        Ok(())
+    }
+
     fn try_acquire(&self) -> Option<HandleGuard<'_>> {
         let mut state = lock(&self.gate.state);
         if state.busy {
@@ -193,6 +231,7 @@ impl Inner {
     fn acquire(&self, deadline: Option<Instant>) -> Option<HandleGuard<'_>> {
         let mut state = lock(&self.gate.state);
         while state.busy {
+            state.waiters += 1;
             state = match deadline {
                 None => self
                     .gate
@@ -202,6 +241,7 @@ impl Inner {
                 Some(deadline) => {
                     let now = Instant::now();
                     if now >= deadline {
+                        state.waiters -= 1;
                         return None;
                     }
                     self.gate
@@ -211,6 +251,7 @@ impl Inner {
                         .0
                 }
             };
+            state.waiters -= 1;
         }
         state.busy = true;
         Some(HandleGuard { inner: self })
@@ -260,9 +301,10 @@ impl Inner {
                 return Ok(false);
             }
         }
+        let _dispatching = DispatchMark::enter();
         // SAFETY: `ptr` is a live lcm_t and the caller holds the gate,
-        // so this is the only lcm_handle call in progress. Our handlers never
-        // call back into lcm_handle.
+        // so this is the only lcm_handle call in progress. Handlers cannot
+        // call back into lcm_handle: every entry point checks the mark first.
         let rc = unsafe { ffi::lcm_handle(self.ptr()) };
         if rc != 0 {
             return Err(LcmError::Handle {
@@ -477,6 +519,24 @@ impl Lcm {
     }
 
     /// Like [`Lcm::subscribe`], keeping the raw bytes.
+    /// Subscribes with a callback that liblcm runs inside [`Lcm::handle`] for
+    /// every message on a matching channel, lending it the received bytes
+    /// without a copy: `callback(channel, recv_utime, data)`. For relays and
+    /// large messages where the queue's copy matters; otherwise prefer
+    /// [`Lcm::subscribe`]. The callback may publish; handling from inside it
+    /// is refused with [`LcmError::HandleInCallback`]. A panic in it is
+    /// caught and counted ([`CallbackSubscription::panicked`]).
+    pub fn subscribe_with<F>(
+        &self,
+        channel_regex: &str,
+        callback: F,
+    ) -> Result<CallbackSubscription, LcmError>
+    where
+        F: FnMut(&str, i64, &[u8]) + Send + 'static,
+    {
+        subscription::subscribe_callback(self, channel_regex, Box::new(callback))
+    }
+
     pub fn subscribe_raw(
         &self,
         channel_regex: &str,
@@ -488,6 +548,7 @@ impl Lcm {
     /// Waits (without limit) for the next message and dispatches it into
     /// the matching subscriptions' queues.
     pub fn handle(&self) -> Result<(), LcmError> {
+        self.inner.refuse_if_dispatching()?;
         let guard = self.inner.acquire(None).expect("no deadline");
         self.inner.handle_locked(&guard, None).map(|_| ())
     }
@@ -496,6 +557,7 @@ impl Lcm {
     /// spent waiting for another thread's handle call); `Ok(true)` if a
     /// message was dispatched. `Duration::ZERO` only handles what is ready.
     pub fn handle_timeout(&self, timeout: Duration) -> Result<bool, LcmError> {
+        self.inner.refuse_if_dispatching()?;
         let deadline = Instant::now().checked_add(timeout);
         let Some(guard) = self.inner.acquire(deadline) else {
             return Ok(false);

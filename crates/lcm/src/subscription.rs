@@ -6,7 +6,7 @@ use std::ffi::{c_void, CStr, CString};
 use std::os::raw::{c_char, c_int};
 use std::panic::{self, AssertUnwindSafe};
 use std::ptr::NonNull;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
@@ -31,6 +31,9 @@ struct Queue<I> {
     ready: Condvar,
     capacity: usize,
     dropped: AtomicU64,
+    /// Threads blocked in `wait`; `push` notifies only when there are some
+    /// (changed under `items`' lock, so no wake-up is missed).
+    waiters: AtomicUsize,
 }
 
 impl<I> Queue<I> {
@@ -40,6 +43,7 @@ impl<I> Queue<I> {
             ready: Condvar::new(),
             capacity,
             dropped: AtomicU64::new(0),
+            waiters: AtomicUsize::new(0),
         }
     }
 
@@ -52,8 +56,11 @@ impl<I> Queue<I> {
             self.dropped.fetch_add(1, Ordering::Relaxed);
         }
         items.push_back(item);
+        let wake = self.waiters.load(Ordering::Relaxed) > 0;
         drop(items);
-        self.ready.notify_all();
+        if wake {
+            self.ready.notify_all();
+        }
     }
 
     fn pop(&self) -> Option<I> {
@@ -67,10 +74,14 @@ impl<I> Queue<I> {
     /// Waits up to `timeout` for the queue to become non-empty.
     fn wait(&self, timeout: Duration) {
         let items = lock(&self.items);
-        let _unused = self
+        self.waiters.fetch_add(1, Ordering::Relaxed);
+        let items = self
             .ready
             .wait_timeout_while(items, timeout, |items| items.is_empty())
-            .unwrap_or_else(PoisonError::into_inner);
+            .unwrap_or_else(PoisonError::into_inner)
+            .0;
+        self.waiters.fetch_sub(1, Ordering::Relaxed);
+        drop(items);
     }
 }
 
@@ -254,6 +265,7 @@ impl<I: Send + 'static> SubCore<I> {
                 url: lcm.url().to_owned(),
             });
         }
+        self.lcm.refuse_if_dispatching()?;
         let deadline = Instant::now().checked_add(timeout);
         loop {
             if let Some(item) = self.queue.pop() {
@@ -398,5 +410,149 @@ pub(crate) fn subscribe_raw(
 ) -> Result<RawSubscription, LcmError> {
     Ok(RawSubscription {
         core: subscribe_core(lcm, pattern, capacity, convert_raw)?,
+    })
+}
+
+/// A callback subscription's handler: `(channel, recv_utime, data)`.
+pub(crate) type Callback = Box<dyn FnMut(&str, i64, &[u8]) + Send>;
+
+/// What a callback subscription registers with liblcm.
+struct CallbackSink {
+    /// Only one thread dispatches at a time (the handle gate), so the lock
+    /// is never contended; it makes the `FnMut` callable through `&self`.
+    callback: Mutex<Callback>,
+    panicked: AtomicU64,
+}
+
+/// The `lcm_msg_handler_t` of callback subscriptions.
+///
+/// # Safety
+/// Only for liblcm to call, with `user` the `CallbackSink` registered alongside.
+unsafe extern "C" fn callback_trampoline(
+    rbuf: *const ffi::lcm_recv_buf_t,
+    channel: *const c_char,
+    user: *mut c_void,
+) {
+    if user.is_null() || rbuf.is_null() || channel.is_null() {
+        return;
+    }
+    // SAFETY: `user` is the `CallbackSink` registered with this trampoline;
+    // it is freed only after unsubscription while no lcm_handle runs.
+    let sink = unsafe { &*user.cast::<CallbackSink>() };
+    // SAFETY: liblcm passes a receive buffer valid for this call.
+    let rbuf = unsafe { &*rbuf };
+    let data: &[u8] = if rbuf.data.is_null() || rbuf.data_size == 0 {
+        &[]
+    } else {
+        // SAFETY: `data` holds `data_size` bytes for the duration of the
+        // call, and the slice is only lent to the callback within it.
+        unsafe { std::slice::from_raw_parts(rbuf.data.cast::<u8>(), rbuf.data_size as usize) }
+    };
+    // SAFETY: liblcm passes the NUL-terminated channel name, valid for the call.
+    let channel = unsafe { CStr::from_ptr(channel) }.to_string_lossy();
+    let outcome = panic::catch_unwind(AssertUnwindSafe(|| {
+        let mut callback = lock(&sink.callback);
+        (callback)(&channel, rbuf.recv_utime, data);
+    }));
+    if let Err(payload) = outcome {
+        sink.panicked.fetch_add(1, Ordering::Relaxed);
+        std::mem::forget(payload);
+    }
+}
+
+/// # Safety
+/// `p` must come from `Box::into_raw(Box<CallbackSink>)` and be unreachable by liblcm.
+unsafe fn free_callback_sink(p: *mut c_void) {
+    // SAFETY: per the contract, `p` is an unaliased `Box<CallbackSink>` pointer.
+    drop(unsafe { Box::from_raw(p.cast::<CallbackSink>()) });
+}
+
+/// A subscription whose callback runs inside handle calls (see
+/// [`Lcm::subscribe_with`]). Dropping it unsubscribes, with the same care
+/// as [`Subscription`] when another thread is dispatching.
+pub struct CallbackSubscription {
+    lcm: Arc<Inner>,
+    sub: NonNull<ffi::lcm_subscription_t>,
+    sink: *mut CallbackSink,
+    pattern: String,
+}
+
+// SAFETY: the raw pointers are used only in `Drop` (handed to
+// `Inner::retire`) and `panicked` (an atomic read through a sink that lives
+// as long as `self`); the callback itself is `Send`.
+unsafe impl Send for CallbackSubscription {}
+// SAFETY: `&self` methods only read the atomic counter and the pattern.
+unsafe impl Sync for CallbackSubscription {}
+
+impl CallbackSubscription {
+    /// How many times the callback panicked (each panic is caught).
+    pub fn panicked(&self) -> u64 {
+        // SAFETY: the sink is freed only after `self` is dropped.
+        unsafe { &*self.sink }.panicked.load(Ordering::Relaxed)
+    }
+
+    /// The channel regex given at subscription.
+    pub fn pattern(&self) -> &str {
+        &self.pattern
+    }
+}
+
+impl Drop for CallbackSubscription {
+    fn drop(&mut self) {
+        self.lcm.retire(Retired {
+            sub: self.sub,
+            userdata: self.sink.cast(),
+            free: free_callback_sink,
+        });
+    }
+}
+
+impl std::fmt::Debug for CallbackSubscription {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CallbackSubscription")
+            .field("pattern", &self.pattern)
+            .field("panicked", &self.panicked())
+            .finish()
+    }
+}
+
+pub(crate) fn subscribe_callback(
+    lcm: &Lcm,
+    pattern: &str,
+    callback: Callback,
+) -> Result<CallbackSubscription, LcmError> {
+    let c_pattern = CString::new(pattern).map_err(|_| LcmError::BadChannel {
+        channel: pattern.to_owned(),
+        reason: "channel pattern contains a NUL byte".into(),
+    })?;
+    let inner = lcm.inner();
+    let sink = Box::into_raw(Box::new(CallbackSink {
+        callback: Mutex::new(callback),
+        panicked: AtomicU64::new(0),
+    }));
+    // SAFETY: `inner.ptr()` is a live lcm_t; liblcm copies the pattern;
+    // `callback_trampoline` matches `sink`'s type, and the sink stays
+    // allocated until after unsubscription (see `Drop`).
+    let sub = unsafe {
+        ffi::lcm_subscribe(
+            inner.ptr(),
+            c_pattern.as_ptr(),
+            callback_trampoline,
+            sink.cast::<c_void>(),
+        )
+    };
+    let Some(sub) = NonNull::new(sub) else {
+        // SAFETY: lcm_subscribe failed, so liblcm kept no reference to `sink`.
+        unsafe { free_callback_sink(sink.cast()) };
+        return Err(LcmError::Subscribe {
+            pattern: pattern.to_owned(),
+            url: inner.url.clone(),
+        });
+    };
+    Ok(CallbackSubscription {
+        lcm: Arc::clone(inner),
+        sub,
+        sink,
+        pattern: pattern.to_owned(),
     })
 }

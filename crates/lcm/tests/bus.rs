@@ -364,3 +364,93 @@ fn handle_timeout_keeps_its_deadline_while_another_thread_handles() {
     assert_eq!(got.unwrap().message, b"up");
     blocked.join().unwrap().unwrap();
 }
+
+#[test]
+fn callback_subscription_lends_bytes_and_may_publish() {
+    let lcm = Arc::new(memq());
+    let relay_lcm = Arc::clone(&lcm);
+    // A relay: republish every PING as PONG from inside the callback.
+    let relay = lcm
+        .subscribe_with("PING", move |channel, utime, data| {
+            assert_eq!(channel, "PING");
+            assert!(utime > 0);
+            relay_lcm
+                .publish_raw("PONG", data)
+                .expect("publish from a callback");
+        })
+        .unwrap();
+    let pong = lcm.subscribe_raw("PONG", 8).unwrap();
+    let payload: Vec<u8> = (0..100_000u32).map(|i| (i % 251) as u8).collect();
+    lcm.publish_raw("PING", &payload).unwrap();
+    let got = pong
+        .recv_timeout(&lcm, Duration::from_secs(2))
+        .unwrap()
+        .expect("relayed");
+    assert_eq!(got.message, payload);
+    assert_eq!(relay.panicked(), 0);
+}
+
+#[test]
+fn handling_from_a_callback_is_refused_not_a_deadlock() {
+    let lcm = Arc::new(memq());
+    let inner = Arc::clone(&lcm);
+    let seen = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let record = Arc::clone(&seen);
+    let _sub = lcm
+        .subscribe_with("X", move |_, _, _| {
+            let e = inner.handle_timeout(Duration::from_millis(10)).unwrap_err();
+            record.lock().unwrap().push(e.to_string());
+        })
+        .unwrap();
+    lcm.publish_raw("X", b"hi").unwrap();
+    assert_eq!(drain(&lcm), 1);
+    {
+        let seen = seen.lock().unwrap();
+        assert_eq!(seen.len(), 1);
+        assert!(
+            seen[0].contains("from inside a subscription callback"),
+            "{seen:?}"
+        );
+    }
+    // The refusal left the instance usable.
+    lcm.publish_raw("X", b"again").unwrap();
+    assert_eq!(drain(&lcm), 1);
+    assert_eq!(seen.lock().unwrap().len(), 2);
+}
+
+#[test]
+fn a_panicking_callback_is_counted_and_the_bus_goes_on() {
+    let lcm = memq();
+    let sub = lcm
+        .subscribe_with("P", |_, _, data| {
+            if data == b"bad" {
+                panic!("callback bug");
+            }
+        })
+        .unwrap();
+    let other = lcm.subscribe_raw("P", 4).unwrap();
+    for m in [&b"ok"[..], b"bad", b"ok"] {
+        lcm.publish_raw("P", m).unwrap();
+    }
+    drain(&lcm);
+    assert_eq!(sub.panicked(), 1);
+    assert_eq!(other.len(), 3, "other subscribers still get every message");
+}
+
+#[test]
+fn dropping_a_callback_subscription_stops_its_calls() {
+    let lcm = memq();
+    let count = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let c = Arc::clone(&count);
+    let sub = lcm
+        .subscribe_with("D", move |_, _, _| {
+            c.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        })
+        .unwrap();
+    lcm.publish_raw("D", b"1").unwrap();
+    drain(&lcm);
+    drop(sub);
+    lcm.publish_raw("D", b"2").unwrap();
+    drain(&lcm);
+    assert_eq!(count.load(std::sync::atomic::Ordering::SeqCst), 1);
+}

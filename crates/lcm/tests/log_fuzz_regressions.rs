@@ -77,7 +77,11 @@ fn three_events() -> (Vec<u8>, [usize; 4]) {
 fn regression_files_pass_the_fuzz_checks() {
     for (name, input) in files("regressions/log_reader") {
         let items = check_input(&input);
-        eprintln!("{name}: {} items, {} damaged", items.len(), damage_count(&items));
+        eprintln!(
+            "{name}: {} items, {} damaged",
+            items.len(),
+            damage_count(&items)
+        );
     }
 }
 
@@ -205,7 +209,10 @@ fn an_event_whose_length_hides_the_next_events() {
 #[test]
 fn events_across_the_readers_64k_buffer() {
     let mut log = Vec::new();
-    for (i, len) in [1000, 65_000, 70_000, 3, 131_072, 0].into_iter().enumerate() {
+    for (i, len) in [1000, 65_000, 70_000, 3, 131_072, 0]
+        .into_iter()
+        .enumerate()
+    {
         log.extend(encode_event(i as i64, 0, b"BIG", &payload(len, i as u8)));
     }
     let items = check_log(&log);
@@ -241,7 +248,11 @@ fn logs_written_by_liblcm() {
     let items = check_log(&log);
     assert_eq!((events(&items).len(), damage_count(&items)), (50, 0));
     // The file itself, through the File-backed reader.
-    let from_file = read_checked(LogReader::open(&path).unwrap(), &log, DEFAULT_MAX_EVENT_DATA);
+    let from_file = read_checked(
+        LogReader::open(&path).unwrap(),
+        &log,
+        DEFAULT_MAX_EVENT_DATA,
+    );
     assert_eq!(from_file, items);
     // Every 7th byte flipped, and truncations.
     let mut flipped = log.clone();
