@@ -40,6 +40,7 @@ fn candidates() -> grasp_candidates_t {
             v: 2.5,
             probability: 0.9,
             wrist_angle: -0.3,
+            depth: 0.42,
         }],
         ..Default::default()
     }

@@ -40,76 +40,197 @@ fn files(sub: &str) -> Vec<(String, Vec<u8>)> {
     out
 }
 
-fn type_info(name: &str) -> &'static lcmtypes::TypeInfo {
-    ALL_TYPES
-        .iter()
-        .find(|t| t.name == name)
-        .unwrap_or_else(|| panic!("{name} is not registered"))
+// The hand-made inputs below are built from typed messages (other fields
+// left at their defaults) and then damaged: a length field is found by a
+// byte pattern that occurs once (the field's value followed by distinctive
+// content) and overwritten. So they keep working when fields are added to
+// the .lcm files; only the patched fields' order is assumed.
+
+/// The offset of the only occurrence of `pattern` in `bytes`.
+fn find_unique(bytes: &[u8], pattern: &[u8]) -> usize {
+    let hits: Vec<usize> = bytes
+        .windows(pattern.len())
+        .enumerate()
+        .filter(|(_, w)| *w == pattern)
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(hits.len(), 1, "pattern {pattern:02x?} in {bytes:02x?}");
+    hits[0]
 }
 
-/// Big-endian field builder for hand-made message bodies.
-#[derive(Default)]
-struct Body(Vec<u8>);
-
-impl Body {
-    fn i8(mut self, x: i8) -> Self {
-        self.0.extend_from_slice(&x.to_be_bytes());
-        self
-    }
-    fn i32(mut self, x: i32) -> Self {
-        self.0.extend_from_slice(&x.to_be_bytes());
-        self
-    }
-    fn i64(mut self, x: i64) -> Self {
-        self.0.extend_from_slice(&x.to_be_bytes());
-        self
-    }
-    fn f64s(mut self, n: usize) -> Self {
-        for i in 0..n {
-            self.0.extend_from_slice(&(i as f64 * 0.5).to_be_bytes());
-        }
-        self
-    }
-    fn f32s(mut self, n: usize) -> Self {
-        for i in 0..n {
-            self.0.extend_from_slice(&(i as f32 * 0.25).to_be_bytes());
-        }
-        self
-    }
-    /// A well-formed LCM string.
-    fn str(self, s: &str) -> Self {
-        let mut b = self.i32(s.len() as i32 + 1);
-        b.0.extend_from_slice(s.as_bytes());
-        b.0.push(0);
-        b
-    }
-    fn raw(mut self, bytes: &[u8]) -> Self {
-        self.0.extend_from_slice(bytes);
-        self
-    }
+/// Big-endian bytes of the values, concatenated (a search pattern).
+macro_rules! be {
+    ($($x:expr),* $(,)?) => {{
+        let mut v: Vec<u8> = Vec::new();
+        $( v.extend_from_slice(&$x.to_be_bytes()); )*
+        v
+    }};
 }
 
-/// The whole message (fingerprint + body) of `type_name`.
-fn message(type_name: &str, body: &Body) -> Vec<u8> {
-    let mut m = type_info(type_name).fingerprint.to_be_bytes().to_vec();
-    m.extend_from_slice(&body.0);
+/// `message` with the i32 at `at` set to `value`.
+fn patched(message: &[u8], at: usize, value: i32) -> Vec<u8> {
+    let mut m = message.to_vec();
+    m[at..at + 4].copy_from_slice(&value.to_be_bytes());
     m
 }
 
-/// `body` must go through the fuzz checks and be rejected with an error
-/// matching `expected`.
-fn expect_err(type_name: &str, body: Body, expected: fn(&DecodeError) -> bool) {
-    let summary = check_input(&input_for_body(type_name, &body.0));
-    assert_eq!(summary, REJECTED, "{type_name}: {:02x?}", body.0);
-    let e = (type_info(type_name).decode_json)(&message(type_name, &body)).unwrap_err();
-    assert!(expected(&e), "{type_name}: unexpected error {e:?}");
+fn encode<T: Message>(m: &T) -> Vec<u8> {
+    m.encode().expect("the sample encodes")
 }
 
-/// `body` must go through the fuzz checks and decode; returns its JSON.
-fn expect_ok(type_name: &str, body: Body) -> Value {
-    let summary = check_input(&input_for_body(type_name, &body.0));
-    assert_eq!(summary, DECODED, "{type_name}: {:02x?}", body.0);
-    (type_info(type_name).decode_json)(&message(type_name, &body)).unwrap()
+/// A whole message (fingerprint first) through the fuzz checks.
+fn check_message(message: &[u8]) -> Summary {
+    let t = lcmtypes::type_of(message).expect("a registered fingerprint");
+    check_input(&input_for_body(t.name, &message[8..]))
+}
+
+/// `message` must pass the fuzz checks and be rejected with an error
+/// matching `expected`.
+fn expect_err(message: &[u8], expected: fn(&DecodeError) -> bool) {
+    assert_eq!(check_message(message), REJECTED, "{message:02x?}");
+    let t = lcmtypes::type_of(message).unwrap();
+    let e = (t.decode_json)(message).unwrap_err();
+    assert!(expected(&e), "{}: unexpected error {e:?}", t.name);
+}
+
+/// `message` must pass the fuzz checks and decode; returns its JSON.
+fn expect_ok(message: &[u8]) -> Value {
+    assert_eq!(check_message(message), DECODED, "{message:02x?}");
+    (lcmtypes::type_of(message).unwrap().decode_json)(message).unwrap()
+}
+
+fn any_error(_: &DecodeError) -> bool {
+    true
+}
+
+fn exceeds(e: &DecodeError) -> bool {
+    matches!(e, DecodeError::LengthExceedsBuffer { .. })
+}
+
+fn negative(e: &DecodeError) -> bool {
+    matches!(e, DecodeError::NegativeLength { length, .. } if *length < 0)
+}
+
+fn image() -> Vec<u8> {
+    encode(&stair::image_t {
+        camera: "wrist".into(),
+        width: 2,
+        height: 1,
+        row_stride: 2,
+        num_bytes: 2,
+        data: vec![0xa5, 0x5a],
+        ..Default::default()
+    })
+}
+
+fn pick_request() -> Vec<u8> {
+    encode(&stair::pick_request_t {
+        robot: "s1".into(),
+        object_class: "mug".into(),
+        ..Default::default()
+    })
+}
+
+fn arm_status() -> Vec<u8> {
+    encode(&stair::arm_status_t {
+        robot: "stair1".into(),
+        num_joints: 2,
+        joint_names: vec!["shoulder".into(), "elbow".into()],
+        positions: vec![0.1, -1.2],
+        velocities: vec![0.0, 0.5],
+        efforts: vec![1.5, 2.5],
+        ..Default::default()
+    })
+}
+
+/// A 2x3 grid and one candidate.
+fn candidates() -> Vec<u8> {
+    encode(&stair::grasp_candidates_t {
+        camera: "left".into(),
+        grid_rows: 2,
+        grid_cols: 3,
+        probability: vec![vec![0.1, 0.2, 0.3], vec![0.4, 0.5, 0.6]],
+        num_candidates: 1,
+        candidates: vec![stair::grasp_candidate_t {
+            u: 1234.5,
+            ..Default::default()
+        }],
+        ..Default::default()
+    })
+}
+
+/// A 0x0 grid and one candidate.
+fn candidates_no_grid() -> Vec<u8> {
+    encode(&stair::grasp_candidates_t {
+        num_candidates: 1,
+        candidates: vec![stair::grasp_candidate_t {
+            u: 1234.5,
+            ..Default::default()
+        }],
+        ..Default::default()
+    })
+}
+
+fn trajectory() -> Vec<u8> {
+    encode(&stair::joint_trajectory_t {
+        robot: "stair1".into(),
+        num_joints: 1,
+        joint_names: vec!["j0".into()],
+        num_points: 1,
+        points: vec![stair::trajectory_point_t {
+            time_from_start: 42.25,
+            num_joints: 1,
+            positions: vec![0.375],
+            velocities: vec![0.625],
+        }],
+        ..Default::default()
+    })
+}
+
+fn hypotheses() -> Vec<u8> {
+    encode(&stair::grasp_hypotheses_t {
+        num_hypotheses: 2,
+        hypotheses: vec![
+            stair::grasp_hypothesis_t {
+                position: [0.375, 0.0, 1.0],
+                ..Default::default()
+            },
+            Default::default(),
+        ],
+        ..Default::default()
+    })
+}
+
+/// Valid encodings: every type's default, and the samples above.
+fn samples() -> Vec<Vec<u8>> {
+    macro_rules! defaults {
+        ($($t:ident),*) => { vec![$( encode(&stair::$t::default()) ),*] };
+    }
+    let mut out = defaults!(
+        arm_status_t,
+        camera_model_t,
+        grasp_candidate_t,
+        grasp_candidates_t,
+        grasp_hypotheses_t,
+        grasp_hypothesis_t,
+        gripper_command_t,
+        image_t,
+        joint_trajectory_t,
+        pick_request_t,
+        pick_result_t,
+        pose_t,
+        trajectory_point_t
+    );
+    out.extend([
+        image(),
+        pick_request(),
+        arm_status(),
+        candidates(),
+        candidates_no_grid(),
+        trajectory(),
+        hypotheses(),
+    ]);
+    out
 }
 
 #[test]
@@ -132,34 +253,48 @@ fn regression_files_pass_the_fuzz_checks() {
 }
 
 #[test]
-fn seeds_decode_and_every_truncation_is_rejected() {
-    let seeds = files("seeds/decode");
-    assert!(seeds.len() >= ALL_TYPES.len());
-    for (name, input) in seeds {
-        assert_eq!(check_input(&input), DECODED, "seed {name}");
-        // Cut short at each byte of the body (and of the fingerprint, in the
-        // raw layout): always an error, never a panic.
+fn seed_files_pass_the_fuzz_checks() {
+    // Seeds are valid encodings when written (make_seeds checks that); after
+    // a change to the .lcm files they may no longer decode, which is fine for
+    // a seed, so only the checks are asserted here.
+    for (name, input) in files("seeds/decode") {
+        eprintln!("{name}: {:?}", check_input(&input));
+    }
+}
+
+#[test]
+fn valid_messages_decode_and_every_truncation_is_rejected() {
+    for message in samples() {
+        let name = lcmtypes::type_of(&message).unwrap().name;
+        assert_eq!(check_message(&message), DECODED, "{name}");
+        let input = input_for_body(name, &message[8..]);
+        // Cut short at each byte: always an error, never a panic.
         for cut in 1..input.len() {
-            assert_eq!(check_input(&input[..cut]), REJECTED, "seed {name} cut at {cut}");
+            assert_eq!(check_input(&input[..cut]), REJECTED, "{name} cut at {cut}");
         }
         // One byte too many.
         let mut longer = input.clone();
         longer.push(0);
-        assert_eq!(check_input(&longer), REJECTED, "seed {name} plus a byte");
-        // The raw layout, with the fingerprint: decoded as the type named by
-        // the selector (wrong unless it happens to match) and as the type
-        // its fingerprint names.
-        let t = &ALL_TYPES[input[0] as usize];
+        assert_eq!(check_input(&longer), REJECTED, "{name} plus a byte");
+        // The raw layout, fingerprint included: decoded as the type the
+        // selector picks (wrong unless it happens to match) and as the type
+        // the fingerprint names.
         let mut raw = vec![0x80];
-        raw.extend_from_slice(&t.fingerprint.to_be_bytes());
-        raw.extend_from_slice(&input[1..]);
+        raw.extend_from_slice(&message);
         for selector in 0x80..=0xff_u8 {
             raw[0] = selector;
-            let summary = check_input(&raw);
-            assert_eq!(summary.decoded, 1, "seed {name} raw with selector {selector}");
+            assert_eq!(
+                check_input(&raw).decoded,
+                1,
+                "{name} raw, selector {selector}"
+            );
         }
         for cut in 1..raw.len() {
-            assert_eq!(check_input(&raw[..cut]).decoded, 0, "seed {name} raw cut at {cut}");
+            assert_eq!(
+                check_input(&raw[..cut]).decoded,
+                0,
+                "{name} raw cut at {cut}"
+            );
         }
     }
 }
@@ -168,235 +303,161 @@ fn seeds_decode_and_every_truncation_is_rejected() {
 fn empty_and_short_inputs() {
     assert_eq!(check_input(&[]), Summary::default());
     for selector in 0..=255u8 {
-        let s = check_input(&[selector]);
-        assert_eq!(s.decoded, 0);
+        assert_eq!(check_input(&[selector]).decoded, 0);
     }
     // Raw layout, fewer than 8 bytes: TooShort.
     let e = (ALL_TYPES[0].decode_json)(&[1, 2, 3]).unwrap_err();
     assert!(matches!(e, DecodeError::TooShort { len: 3, .. }), "{e:?}");
 }
 
-fn image_body(num_bytes: i32, data: &[u8]) -> Body {
-    Body::default()
-        .i64(1)
-        .str("wrist")
-        .i32(2)
-        .i32(1)
-        .i32(2)
-        .i8(stair::image_t::FORMAT_GRAY8)
-        .f64s(11)
-        .i32(num_bytes)
-        .raw(data)
-}
-
-const IMAGE: &str = stair::image_t::TYPE_NAME;
-const ARM: &str = stair::arm_status_t::TYPE_NAME;
-const CANDIDATES: &str = stair::grasp_candidates_t::TYPE_NAME;
-const TRAJECTORY: &str = stair::joint_trajectory_t::TYPE_NAME;
-const HYPOTHESES: &str = stair::grasp_hypotheses_t::TYPE_NAME;
-
 #[test]
-fn byte_array_lengths_huge_negative_and_one_too_many() {
-    expect_ok(IMAGE, image_body(2, &[7, 8]));
-    for n in [i32::MAX, i32::MAX - 1, 1 << 24, 3] {
-        expect_err(IMAGE, image_body(n, &[7, 8]), |e| {
-            matches!(e, DecodeError::LengthExceedsBuffer { remaining: 2, .. })
-        });
+fn byte_array_lengths_huge_negative_and_wrong() {
+    let m = image();
+    let at = find_unique(&m, &[0, 0, 0, 2, 0xa5, 0x5a]);
+    expect_ok(&m);
+    for n in [i32::MAX, i32::MAX - 1, 1 << 24] {
+        expect_err(&patched(&m, at, n), exceeds);
     }
     for n in [-1, -2, i32::MIN] {
-        expect_err(IMAGE, image_body(n, &[7, 8]), |e| {
-            matches!(e, DecodeError::NegativeLength { length, .. } if *length < 0)
-        });
+        expect_err(&patched(&m, at, n), negative);
     }
-    expect_err(IMAGE, image_body(1, &[7, 8]), |e| {
-        matches!(e, DecodeError::TrailingBytes { extra: 1, .. })
-    });
+    for n in [0, 1, 3] {
+        expect_err(&patched(&m, at, n), any_error);
+    }
 }
 
 #[test]
 fn a_large_image_round_trips() {
     let data: Vec<u8> = (0..(1 << 20)).map(|i: u32| (i * 31 % 256) as u8).collect();
-    let json = expect_ok(IMAGE, image_body(data.len() as i32, &data));
+    let m = encode(&stair::image_t {
+        num_bytes: data.len() as i32,
+        data,
+        ..Default::default()
+    });
+    let json = expect_ok(&m);
     assert_eq!(json["num_bytes"], 1 << 20);
-}
-
-fn pick_request_body(robot_len: i32, robot: &[u8]) -> Body {
-    Body::default()
-        .i64(1)
-        .i64(2)
-        .i32(robot_len)
-        .raw(robot)
-        .str("mug")
 }
 
 #[test]
 fn string_lengths_and_contents() {
-    const PICK: &str = stair::pick_request_t::TYPE_NAME;
-    expect_ok(PICK, pick_request_body(3, b"s1\0"));
-    expect_ok(PICK, pick_request_body(1, b"\0"));
+    let m = pick_request();
+    let at = find_unique(&m, &[0, 0, 0, 3, b's', b'1', 0]);
+    expect_ok(&m);
     for n in [0, -1, i32::MIN] {
-        expect_err(PICK, pick_request_body(n, b"s1\0"), |e| {
+        expect_err(&patched(&m, at, n), |e| {
             matches!(e, DecodeError::BadStringLength { .. })
         });
     }
-    for n in [i32::MAX, 1 << 30, 100] {
-        expect_err(PICK, pick_request_body(n, b"s1\0"), |e| {
+    for n in [i32::MAX, 1 << 30, 1000] {
+        expect_err(&patched(&m, at, n), |e| {
             matches!(e, DecodeError::Truncated { .. })
         });
     }
-    expect_err(PICK, pick_request_body(3, b"s1x"), |e| {
+    let mut unterminated = m.clone();
+    unterminated[at + 6] = b'x';
+    expect_err(&unterminated, |e| {
         matches!(e, DecodeError::StringNotTerminated { .. })
     });
-    expect_err(PICK, pick_request_body(3, b"\xff\xfe\0"), |e| {
+    let mut not_utf8 = m.clone();
+    not_utf8[at + 4..at + 6].copy_from_slice(b"\xff\xfe");
+    expect_err(&not_utf8, |e| {
         matches!(e, DecodeError::StringNotUtf8 { .. })
     });
     // F1 (see tests/fuzz/README.md): a NUL inside the string. Whether the
     // decoder rejects it or the encoder accepts it, the fuzz checks pass.
-    let input = input_for_body(PICK, &pick_request_body(4, b"a\0b\0").0);
-    check_input(&input);
-}
-
-fn arm_body(n: i32, names: usize, doubles: usize) -> Body {
-    let mut b = Body::default().i64(1).str("stair1").i32(n);
-    for i in 0..names {
-        b = b.str(&format!("j{i}"));
-    }
-    b.f64s(doubles)
-        .f64s(1)
-        .i8(0)
-        .str("")
-        .i64(5)
+    let mut inner_nul = m.clone();
+    inner_nul[at + 4] = 0;
+    check_message(&inner_nul);
 }
 
 #[test]
 fn arrays_sharing_one_length_field() {
-    expect_ok(ARM, arm_body(2, 2, 6));
-    expect_ok(ARM, arm_body(0, 0, 0));
+    let m = arm_status();
+    let at = find_unique(&m, &[be!(2i32, 9i32).as_slice(), b"shoulder"].concat());
+    expect_ok(&m);
+    expect_ok(&encode(&stair::arm_status_t::default()));
     for n in [i32::MAX, 1 << 20] {
-        expect_err(ARM, arm_body(n, 2, 6), |e| {
-            matches!(e, DecodeError::LengthExceedsBuffer { .. })
-        });
+        expect_err(&patched(&m, at, n), exceeds);
     }
-    // One joint more than there are names: the doubles are read as a name.
-    expect_err(ARM, arm_body(3, 2, 6), |_| true);
-    expect_err(ARM, arm_body(-1, 2, 6), |e| {
-        matches!(e, DecodeError::NegativeLength { length: -1, .. })
-    });
-    // Names for 2 joints but only 3 of the 6 doubles.
-    expect_err(ARM, arm_body(2, 2, 3), |_| true);
-}
-
-fn candidates_body(rows: i32, cols: i32, floats: usize, num: i32, cands: usize) -> Body {
-    Body::default()
-        .i64(5)
-        .i64(4)
-        .str("left")
-        .f64s(11)
-        .i32(640)
-        .i32(480)
-        .i64(7)
-        .str("default")
-        .i32(10)
-        .i32(10)
-        .i32(rows)
-        .i32(cols)
-        .f32s(floats)
-        .i32(num)
-        .f64s(4 * cands)
+    expect_err(&patched(&m, at, -1), negative);
+    // One joint too many or too few: names and doubles misread.
+    for n in [0, 1, 3] {
+        expect_err(&patched(&m, at, n), any_error);
+    }
 }
 
 #[test]
 fn two_dimensional_array_dimensions() {
-    expect_ok(CANDIDATES, candidates_body(2, 3, 6, 1, 1));
-    // Rows of nothing are still bounded by the bytes that remain (4 here,
-    // num_candidates), so at most 4 of them.
-    let json = expect_ok(CANDIDATES, candidates_body(4, 0, 0, 0, 0));
-    assert_eq!(json["probability"], serde_json::json!([[], [], [], []]));
-    expect_err(CANDIDATES, candidates_body(5, 0, 0, 0, 0), |e| {
-        matches!(e, DecodeError::LengthExceedsBuffer { .. })
-    });
-    // No rows: the column count is never used, whatever it is.
-    expect_ok(CANDIDATES, candidates_body(0, -1, 0, 0, 0));
-    expect_ok(CANDIDATES, candidates_body(0, i32::MAX, 0, 0, 0));
-    for (rows, cols) in [
-        (i32::MAX, i32::MAX),
-        (i32::MAX, 0),
-        (1 << 16, 1 << 16),
-        (2, i32::MAX),
-    ] {
-        expect_err(CANDIDATES, candidates_body(rows, cols, 6, 1, 1), |e| {
-            matches!(
-                e,
-                DecodeError::LengthExceedsBuffer { .. } | DecodeError::Truncated { .. }
-            )
-        });
+    let m = candidates();
+    let rows = find_unique(&m, &be!(2i32, 3i32, 0.1f32));
+    let cols = rows + 4;
+    expect_ok(&m);
+    let grid = |r: i32, c: i32| patched(&patched(&m, rows, r), cols, c);
+    for (r, c) in [(i32::MAX, i32::MAX), (1 << 16, 1 << 16), (2, i32::MAX)] {
+        expect_err(&grid(r, c), exceeds);
     }
-    // A 3x3 grid where 2x3 was written: the floats run into what follows.
-    expect_err(CANDIDATES, candidates_body(3, 3, 6, 1, 1), |_| true);
-    for (rows, cols) in [(-1, 3), (i32::MIN, 0), (1, -1), (2, i32::MIN)] {
-        expect_err(CANDIDATES, candidates_body(rows, cols, 6, 1, 1), |e| {
-            matches!(e, DecodeError::NegativeLength { .. })
-        });
+    for (r, c) in [(-1, 3), (i32::MIN, 0), (1, -1), (2, i32::MIN)] {
+        expect_err(&grid(r, c), negative);
     }
-    expect_err(CANDIDATES, candidates_body(2, 3, 6, i32::MAX, 1), |e| {
-        matches!(e, DecodeError::LengthExceedsBuffer { .. })
-    });
-    expect_err(CANDIDATES, candidates_body(2, 3, 6, -5, 1), |e| {
-        matches!(e, DecodeError::NegativeLength { length: -5, .. })
-    });
-}
+    // A 3x3 or 2x2 grid where 2x3 was written: the floats are misread.
+    expect_err(&grid(3, 3), any_error);
+    expect_err(&grid(2, 2), any_error);
 
-fn trajectory_body(num_points: i32, point_joints: i32, doubles: usize) -> Body {
-    Body::default()
-        .i64(1)
-        .i64(2)
-        .str("stair1")
-        .i32(1)
-        .str("j0")
-        .i32(num_points)
-        .f64s(1)
-        .i32(point_joints)
-        .f64s(doubles)
+    let num = find_unique(&m, &be!(1i32, 1234.5f64));
+    expect_err(&patched(&m, num, i32::MAX), exceeds);
+    expect_err(&patched(&m, num, -5), negative);
+    expect_err(&patched(&m, num, 2), any_error);
+
+    // With no grid bytes: the column count is never used, whatever it is;
+    // rows of nothing take no bytes, and their count has its own bound.
+    let m = candidates_no_grid();
+    let rows = find_unique(&m, &be!(0i32, 0i32, 1i32, 1234.5f64));
+    let cols = rows + 4;
+    let grid = |r: i32, c: i32| patched(&patched(&m, rows, r), cols, c);
+    expect_ok(&grid(0, -1));
+    expect_ok(&grid(0, i32::MAX));
+    let json = expect_ok(&grid(4, 0));
+    assert_eq!(json["probability"], serde_json::json!([[], [], [], []]));
+    let limit = lcm_codec::MAX_EMPTY_ELEMENTS as i32;
+    let json = expect_ok(&grid(limit, 0));
+    assert_eq!(
+        json["probability"].as_array().unwrap().len(),
+        limit as usize
+    );
+    for r in [limit + 1, i32::MAX] {
+        expect_err(&grid(r, 0), |e| {
+            matches!(e, DecodeError::TooManyEmptyElements { .. })
+        });
+    }
+    expect_err(&grid(-1, 0), negative);
 }
 
 #[test]
 fn nested_variable_length_structs() {
-    expect_ok(TRAJECTORY, trajectory_body(1, 1, 2));
-    expect_ok(TRAJECTORY, trajectory_body(1, 0, 0));
-    for n in [i32::MAX, 2] {
-        expect_err(TRAJECTORY, trajectory_body(n, 1, 2), |e| {
-            matches!(
-                e,
-                DecodeError::LengthExceedsBuffer { .. } | DecodeError::Truncated { .. }
-            )
-        });
+    let m = trajectory();
+    expect_ok(&m);
+    let points = find_unique(&m, &be!(1i32, 42.25f64));
+    let joints = find_unique(&m, &be!(1i32, 0.375f64));
+    for at in [points, joints] {
+        expect_err(&patched(&m, at, i32::MAX), exceeds);
+        expect_err(&patched(&m, at, -1), negative);
+        expect_err(&patched(&m, at, i32::MIN), negative);
+        expect_err(&patched(&m, at, 2), any_error);
     }
-    for n in [i32::MAX, 2, -1] {
-        expect_err(TRAJECTORY, trajectory_body(1, n, 2), |e| {
-            matches!(
-                e,
-                DecodeError::LengthExceedsBuffer { .. } | DecodeError::NegativeLength { .. }
-            )
-        });
-    }
-    expect_err(TRAJECTORY, trajectory_body(-1, 1, 2), |e| {
-        matches!(e, DecodeError::NegativeLength { .. })
-    });
-    let hyp = |n: i32, count: usize| {
-        let mut b = Body::default().i64(1).i64(2).i32(3).i32(n);
-        for _ in 0..count {
-            b = b.f64s(9).i32(2);
-        }
-        b
-    };
-    expect_ok(HYPOTHESES, hyp(2, 2));
-    for n in [i32::MAX, 3, -1, i32::MIN] {
-        expect_err(HYPOTHESES, hyp(n, 2), |e| {
-            matches!(
-                e,
-                DecodeError::LengthExceedsBuffer { .. } | DecodeError::NegativeLength { .. }
-            )
-        });
+    // A point with no joints.
+    expect_ok(&encode(&stair::joint_trajectory_t {
+        num_points: 1,
+        points: vec![Default::default()],
+        ..Default::default()
+    }));
+
+    let m = hypotheses();
+    expect_ok(&m);
+    let at = find_unique(&m, &be!(2i32, 0.375f64));
+    expect_err(&patched(&m, at, i32::MAX), exceeds);
+    expect_err(&patched(&m, at, 3), any_error);
+    for n in [-1, i32::MIN] {
+        expect_err(&patched(&m, at, n), negative);
     }
 }
 
@@ -409,13 +470,15 @@ fn non_finite_floats_survive_the_json_round_trip() {
         f64::INFINITY.to_bits(),
         f64::NEG_INFINITY.to_bits(),
         (-0.0f64).to_bits(),
-        1,                     // smallest subnormal
+        1, // smallest subnormal
         f64::MAX.to_bits(),
     ] {
-        let body = Body::default().raw(&bits.to_be_bytes()).f64s(10);
-        let json = expect_ok(stair::camera_model_t::TYPE_NAME, body);
-        let x = f64::from_bits(bits);
-        if x.is_finite() {
+        let m = encode(&stair::camera_model_t {
+            fx: f64::from_bits(bits),
+            ..Default::default()
+        });
+        let json = expect_ok(&m);
+        if f64::from_bits(bits).is_finite() {
             assert_eq!(json["fx"].as_f64().map(f64::to_bits), Some(bits));
         } else {
             assert!(json["fx"].is_null());
@@ -424,10 +487,12 @@ fn non_finite_floats_survive_the_json_round_trip() {
 }
 
 #[test]
-fn every_byte_of_every_seed_flipped() {
-    // Cheap, deterministic mutation: each byte of each seed set to 0x00,
+fn every_byte_of_every_sample_overwritten() {
+    // Cheap, deterministic mutation: each byte of each sample set to 0x00,
     // 0xff and 0x80, through the fuzz checks.
-    for (_, input) in files("seeds/decode") {
+    for message in samples() {
+        let name = lcmtypes::type_of(&message).unwrap().name;
+        let input = input_for_body(name, &message[8..]);
         for i in 1..input.len() {
             for v in [0x00, 0xff, 0x80] {
                 let mut m = input.clone();

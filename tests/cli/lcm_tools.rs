@@ -38,6 +38,7 @@ fn candidates() -> grasp_candidates_t {
             v: 20.0,
             probability: 0.75,
             wrist_angle: 0.5,
+            depth: f64::NAN,
         }],
         ..Default::default()
     }

@@ -182,6 +182,14 @@ impl PinholeCamera {
         }
     }
 
+    /// The ray from the camera centre through a base-frame point.
+    pub fn ray_through(&self, p: &Point3<f64>) -> Ray {
+        Ray {
+            origin: self.centre(),
+            direction: Unit::new_normalize(p - self.centre()),
+        }
+    }
+
     /// A base-frame point in camera coordinates.
     pub fn to_camera(&self, p: &Point3<f64>) -> Point3<f64> {
         self.pose.inverse_transform_point(p)

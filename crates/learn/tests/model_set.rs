@@ -1,0 +1,385 @@
+//! Model sets: training with class filters, selection by class, model files
+//! (round trip, validation errors, atomic save) and determinism.
+
+mod common;
+
+use std::path::Path;
+
+use common::{class_set, ClassSet};
+use learn::{
+    smooth_probability_map, train, FeatureLayout, Features, GridSigma, LearnError, ModelChoice,
+    ModelFileErrorKind, ModelSet, TrainConfig, TrainingData, TrainingParams,
+};
+use serde_json::Value;
+
+fn layout(d: usize) -> FeatureLayout {
+    FeatureLayout::new("test-layout-v1", d)
+}
+
+fn data(s: &ClassSet) -> TrainingData<'_> {
+    TrainingData {
+        features: Features::new(&s.x, s.labels.len(), s.d).unwrap(),
+        labels: &s.labels,
+        angles: Some(&s.angles),
+        classes: Some(&s.classes),
+    }
+}
+
+fn config(seed: u64, per_class: bool, filter: Option<&[&str]>) -> TrainConfig {
+    TrainConfig {
+        params: TrainingParams {
+            seed,
+            per_class,
+            class_filter: filter.map(|f| f.iter().map(|s| s.to_string()).collect()),
+            negatives_per_positive: Some(1.5),
+            ..TrainingParams::default()
+        },
+        sigma_patches: 1.5,
+        threads: 2,
+    }
+}
+
+fn trained(per_class: bool) -> (ClassSet, ModelSet) {
+    let s = class_set(600, 5, 1);
+    let m = train(
+        &data(&s),
+        layout(5),
+        "sha256:abc",
+        &config(3, per_class, None),
+    )
+    .unwrap();
+    (s, m)
+}
+
+#[test]
+fn file_round_trip_gives_bit_identical_predictions() {
+    let (s, m) = trained(true);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.json");
+    m.save(&path).unwrap();
+    let back = ModelSet::load(&path, &layout(5)).unwrap();
+    assert_eq!(back, m);
+    assert_eq!(back.manifest_hash, "sha256:abc");
+    assert_eq!(back.sigma_patches, 1.5);
+    assert_eq!(back.training.seed, 3);
+    let f = Features::new(&s.x, s.labels.len(), s.d).unwrap();
+    for class in [None, Some("mug"), Some("book"), Some("pencil")] {
+        let a = m.select(class).model.predict_proba(f).unwrap();
+        let b = back.select(class).model.predict_proba(f).unwrap();
+        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+        let a = m.select(class).model.predict_angles(f).unwrap();
+        let b = back.select(class).model.predict_angles(f).unwrap();
+        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+    }
+    // Saving what was loaded reproduces the file byte for byte.
+    let again = dir.path().join("again.json");
+    back.save(&again).unwrap();
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        std::fs::read(&again).unwrap()
+    );
+}
+
+#[test]
+fn same_seed_and_data_give_identical_files_different_seed_does_not() {
+    let s = class_set(600, 5, 1);
+    let json = |seed: u64, threads: usize| {
+        let mut cfg = config(seed, true, None);
+        cfg.threads = threads;
+        let m = train(&data(&s), layout(5), "h", &cfg).unwrap();
+        m.to_json_string(Path::new("mem")).unwrap()
+    };
+    let a = json(3, 1);
+    assert_eq!(a, json(3, 1));
+    assert_eq!(a, json(3, 2));
+    assert_ne!(a, json(4, 2), "the seed drives negative sampling");
+}
+
+/// Loads `doc` (after `edit`) and returns the error kind.
+fn load_edited(m: &ModelSet, edit: impl FnOnce(&mut Value), expected: &FeatureLayout) -> String {
+    let mut doc: Value = serde_json::from_str(&m.to_json_string(Path::new("x")).unwrap()).unwrap();
+    edit(&mut doc);
+    let text = serde_json::to_string_pretty(&doc).unwrap();
+    let err =
+        ModelSet::from_json_str(&text, Path::new("/models/grasp.json"), expected).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.starts_with("model file /models/grasp.json: "), "{msg}");
+    msg
+}
+
+#[test]
+fn version_layout_nan_and_length_errors_name_file_key_and_expectation() {
+    let (_, m) = trained(true);
+    let l = layout(5);
+
+    let msg = load_edited(&m, |d| d["format_version"] = 2.into(), &l);
+    assert!(
+        msg.contains("key `format_version`: found 2, expected 1"),
+        "{msg}"
+    );
+    let msg = load_edited(
+        &m,
+        |d| {
+            d.as_object_mut().unwrap().remove("format_version");
+        },
+        &l,
+    );
+    assert!(msg.contains("key `format_version`: missing"), "{msg}");
+
+    let msg = load_edited(&m, |_| {}, &FeatureLayout::new("saxena-918-depth", 5));
+    assert!(
+        msg.contains("key `layout.id`: found \"test-layout-v1\", expected \"saxena-918-depth\""),
+        "{msg}"
+    );
+    let msg = load_edited(&m, |_| {}, &layout(459));
+    assert!(
+        msg.contains("key `layout.dims`: found 5, expected 459"),
+        "{msg}"
+    );
+
+    // JSON has no NaN: a NaN written by some other tool shows up as null.
+    let msg = load_edited(
+        &m,
+        |d| d["general"]["logistic"]["weights"][3] = Value::Null,
+        &l,
+    );
+    assert!(msg.contains("key `general.logistic.weights[3]`"), "{msg}");
+    assert!(msg.contains("null"), "{msg}");
+
+    let msg = load_edited(
+        &m,
+        |d| {
+            d["general"]["standardization"]["mean"]
+                .as_array_mut()
+                .unwrap()
+                .pop();
+        },
+        &l,
+    );
+    assert!(
+        msg.contains("key `general.standardization.mean`: found 4 entries, expected 5 entries"),
+        "{msg}"
+    );
+
+    let msg = load_edited(
+        &m,
+        |d| {
+            d["per_class"]["mug"]["orientation"]["weights_sin"]
+                .as_array_mut()
+                .unwrap()
+                .push(1.0.into());
+        },
+        &l,
+    );
+    assert!(
+        msg.contains("key `per_class.mug.orientation.weights_sin`: found 6 entries"),
+        "{msg}"
+    );
+
+    let msg = load_edited(
+        &m,
+        |d| d["general"]["standardization"]["std"][1] = (-1.0).into(),
+        &l,
+    );
+    assert!(
+        msg.contains("key `general.standardization.std[1]`"),
+        "{msg}"
+    );
+
+    let msg = load_edited(&m, |d| d["general"]["logistic"]["weightz"] = 1.into(), &l);
+    assert!(msg.contains("weightz"), "{msg}");
+
+    let err = ModelSet::from_json_str("{ not json", Path::new("f.json"), &l).unwrap_err();
+    assert!(matches!(err.kind, ModelFileErrorKind::Json(_)));
+    let err = ModelSet::load("/nonexistent/dir/model.json", &l).unwrap_err();
+    assert!(matches!(err.kind, ModelFileErrorKind::Read(_)));
+    assert!(err.to_string().contains("/nonexistent/dir/model.json"));
+}
+
+#[test]
+fn save_is_atomic_and_refuses_invalid_models() {
+    let (_, m) = trained(false);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.json");
+    m.save(&path).unwrap();
+    let before = std::fs::read(&path).unwrap();
+
+    // A NaN weight would be written as null and never load back: refused,
+    // and the existing file is untouched.
+    let mut bad = m.clone();
+    bad.general.logistic.weights[2] = f64::NAN;
+    let err = bad.save(&path).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("key `general.logistic.weights[2]`: found NaN, expected a finite number"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+
+    // Overwriting with a valid model replaces it; no temporary file is left.
+    let mut other = m.clone();
+    other.manifest_hash = "other".into();
+    other.save(&path).unwrap();
+    assert_eq!(
+        ModelSet::load(&path, &layout(5)).unwrap().manifest_hash,
+        "other"
+    );
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["model.json".to_string()]);
+
+    // A directory that does not exist: a write error naming the file.
+    let err = m.save(dir.path().join("missing/model.json")).unwrap_err();
+    assert!(matches!(err.kind, ModelFileErrorKind::Write(_)));
+    assert!(err.to_string().contains("missing/model.json"));
+}
+
+#[test]
+fn class_specific_selection_falls_back_to_general() {
+    let (s, m) = trained(true);
+    assert_eq!(
+        m.per_class.keys().collect::<Vec<_>>(),
+        vec!["book", "mug", "pencil"]
+    );
+    assert_eq!(m.general.classes, vec!["book", "mug", "pencil"]);
+    assert_eq!(m.per_class["mug"].classes, vec!["mug"]);
+    assert_eq!(m.select(None).choice, ModelChoice::General);
+    assert_eq!(
+        m.select(Some("mug")).choice,
+        ModelChoice::Class("mug".into())
+    );
+    let sel = m.select(Some("stapler"));
+    assert_eq!(
+        sel.choice,
+        ModelChoice::Fallback {
+            requested: "stapler".into()
+        }
+    );
+    assert!(std::ptr::eq(sel.model, &m.general));
+    assert!(std::ptr::eq(
+        m.select(Some("mug")).model,
+        &m.per_class["mug"]
+    ));
+
+    // Each class model is better on its own class than the general one (the
+    // classes use different features, Sec. 6.4's point).
+    let n = s.labels.len();
+    for (c, name) in common::CLASSES.iter().enumerate() {
+        let rows: Vec<usize> = (0..n).filter(|&i| s.classes[i] == *name).collect();
+        let x: Vec<f64> = rows
+            .iter()
+            .flat_map(|&r| s.x[r * s.d..(r + 1) * s.d].to_vec())
+            .collect();
+        let y: Vec<bool> = rows.iter().map(|&r| s.labels[r]).collect();
+        let f = Features::new(&x, rows.len(), s.d).unwrap();
+        let spec = learn::roc_auc(&m.per_class[*name].predict_proba(f).unwrap(), &y).unwrap();
+        let gen = learn::roc_auc(&m.general.predict_proba(f).unwrap(), &y).unwrap();
+        assert!(
+            spec > gen,
+            "class {c} {name}: specific AUC {spec} vs general {gen}"
+        );
+    }
+}
+
+#[test]
+fn class_filter_restricts_training_and_errors_are_clear() {
+    let s = class_set(400, 5, 2);
+    let m = train(
+        &data(&s),
+        layout(5),
+        "h",
+        &config(1, true, Some(&["mug", "pencil"])),
+    )
+    .unwrap();
+    assert_eq!(m.general.classes, vec!["mug", "pencil"]);
+    assert_eq!(
+        m.per_class.keys().collect::<Vec<_>>(),
+        vec!["mug", "pencil"]
+    );
+    assert_eq!(
+        m.training.class_filter,
+        Some(vec!["mug".to_string(), "pencil".to_string()])
+    );
+
+    let err = train(
+        &data(&s),
+        layout(5),
+        "h",
+        &config(1, false, Some(&["spoon"])),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(err, LearnError::UnknownClass { ref class, .. } if class == "spoon"),
+        "{err}"
+    );
+
+    let mut no_classes = data(&s);
+    no_classes.classes = None;
+    let err = train(
+        &no_classes,
+        layout(5),
+        "h",
+        &config(1, false, Some(&["mug"])),
+    )
+    .unwrap_err();
+    assert!(matches!(err, LearnError::NoClassLabels));
+    // Without classes and without a filter the general model trains.
+    let m = train(&no_classes, layout(5), "h", &config(1, false, None)).unwrap();
+    assert!(m.general.classes.is_empty() && m.per_class.is_empty());
+
+    // A class with no positives: the error says which model.
+    let mut labels = s.labels.clone();
+    for (i, l) in labels.iter_mut().enumerate() {
+        if s.classes[i] == "book" {
+            *l = false;
+        }
+    }
+    let mut d = data(&s);
+    d.labels = &labels;
+    let err = train(&d, layout(5), "h", &config(1, true, None)).unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        msg.contains("class \"book\"") && msg.contains("all 400 samples are negative"),
+        "{msg}"
+    );
+
+    // Wrong layout dims and NaN features.
+    assert!(matches!(
+        train(&data(&s), layout(6), "h", &config(1, false, None)),
+        Err(LearnError::Dims {
+            expected: 6,
+            got: 5
+        })
+    ));
+    let mut x = s.x.clone();
+    x[123 * 5 + 4] = f64::NAN;
+    let mut d = data(&s);
+    d.features = Features::new(&x, s.labels.len(), 5).unwrap();
+    let err = train(&d, layout(5), "h", &config(1, false, None)).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            LearnError::NonFiniteFeature {
+                row: 123,
+                col: 4,
+                ..
+            }
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn probability_map_is_prediction_smoothed_with_the_model_sigma() {
+    let (s, m) = trained(true);
+    let (rows, cols) = (10, 12);
+    let f = Features::new(&s.x[..rows * cols * s.d], rows * cols, s.d).unwrap();
+    let (map, choice) = m.probability_map(Some("mug"), f, rows, cols).unwrap();
+    assert_eq!(choice, ModelChoice::Class("mug".into()));
+    let raw = m.per_class["mug"].predict_proba(f).unwrap();
+    let expect = smooth_probability_map(&raw, rows, cols, GridSigma::isotropic(1.5)).unwrap();
+    assert_eq!(map, expect);
+    assert!(m.probability_map(None, f, rows, cols + 1).is_err());
+}

@@ -1,0 +1,404 @@
+//! The 3-D grasp point from several views (Sec. 3.4, 3.5).
+//!
+//! Each view is one image's detections (candidates with P(z = 1) after
+//! Eq. 1) and its camera. The workspace is a grid G of cells y_j; a view says
+//! of a cell what its candidates' rays say ([`model`]): Eq. 4 for a
+//! monocular ray over its K cells, Eq. 8 for a stereo candidate at its
+//! measured depth. Eq. 9 sums the per-view log terms, and the best cells are
+//! the grasp hypotheses.
+//!
+//! [`Locator::locate`] is the counting algorithm of Sec. 3.5: only rays with
+//! P > 0.1 (footnote 7), only cells within 3 sigma of one of them, per-view
+//! fields accumulated as the rays are walked ([`counting`]);
+//! [`reference::locate`] sums Eq. 9 over every cell and is what the tests
+//! hold it to.
+
+mod correspondence;
+pub mod counting;
+pub mod grid;
+pub mod model;
+pub mod reference;
+
+pub use correspondence::{CorrespondenceConfig, GrayView};
+pub use grid::{Grid, GridSpec};
+pub use model::{Candidate, View};
+
+use camera::CameraError;
+use model::PreparedView;
+use nalgebra::Point3;
+use serde::Deserialize;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LocateError {
+    #[error("locator grid: {reason}")]
+    BadGrid { reason: String },
+    #[error("locator config: {reason}")]
+    BadConfig { reason: String },
+    #[error("view {view}: {source}")]
+    Camera { view: String, source: CameraError },
+    #[error("view {view}: {what}")]
+    BadCandidate { view: String, what: String },
+    #[error("view {view}: the camera at {position:?} is inside the workspace grid; rays must enter it from outside")]
+    CameraInsideGrid { view: String, position: [f64; 3] },
+    #[error(
+        "triangulation needs two monocular views or one stereo view with candidates above P = {threshold}; \
+         usable: [{usable}], without candidates: [{without}]"
+    )]
+    NotEnoughViews {
+        threshold: f64,
+        usable: String,
+        without: String,
+    },
+    #[error("at most {max} views can be combined, got {got}")]
+    TooManyViews { max: usize, got: usize },
+    #[error("no cell of the grid is reached by a candidate ray (are the cameras pointing at the workspace?)")]
+    NoCellReached,
+    #[error(
+        "the best point is reached by the rays of only one view ({view}): the views share no \
+         grasp point; check that the cameras see the same object"
+    )]
+    SingleViewSupport { view: String },
+    #[error(
+        "the rays supporting the best point meet at {angle_deg:.2} degrees, below the {min_deg} degrees \
+         needed to triangulate: the views are (nearly) parallel; move the camera further between views"
+    )]
+    ParallelRays { angle_deg: f64, min_deg: f64 },
+}
+
+/// Locator parameters; every field has a default, so a config file may give any subset.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LocatorConfig {
+    pub grid: GridSpec,
+    /// Eq. 1's camera-position error, as a standard deviation in pixels.
+    pub sigma_px: f64,
+    /// Stereo depth error sigma_w of Eq. 6, metres.
+    pub sigma_depth: f64,
+    /// Rays are used only from candidates with P above this (footnote 7).
+    pub threshold: f64,
+    /// The prior P(y_j = 1) of Sec. 3.4 as a known table height: no cell
+    /// whose centre lies below it can be the grasp point. Metres, base frame.
+    pub table_z: Option<f64>,
+    /// How many hypotheses to return.
+    pub top_k: usize,
+    /// Non-maximum suppression: hypotheses are at least this far apart, metres.
+    pub nms_distance: f64,
+    /// The rays supporting the best point must span at least this angle.
+    pub min_triangulation_angle_deg: f64,
+    /// The image-window similarity check of footnote 5; `None` = off.
+    pub correspondence: Option<CorrespondenceConfig>,
+}
+
+impl Default for LocatorConfig {
+    fn default() -> Self {
+        Self {
+            grid: GridSpec::default(),
+            sigma_px: 3.0,
+            sigma_depth: 0.01,
+            threshold: 0.1,
+            table_z: None,
+            top_k: 5,
+            nms_distance: 0.03,
+            min_triangulation_angle_deg: 2.0,
+            correspondence: None,
+        }
+    }
+}
+
+impl LocatorConfig {
+    pub fn validate(&self) -> Result<(), LocateError> {
+        let bad = |reason: String| Err(LocateError::BadConfig { reason });
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        if !positive(self.sigma_px) {
+            return bad(format!("sigma_px = {}, expected > 0 pixels", self.sigma_px));
+        }
+        if !positive(self.sigma_depth) {
+            return bad(format!(
+                "sigma_depth = {}, expected > 0 m",
+                self.sigma_depth
+            ));
+        }
+        if !(0.0..1.0).contains(&self.threshold) {
+            return bad(format!(
+                "threshold = {}, expected in [0, 1)",
+                self.threshold
+            ));
+        }
+        if self.top_k == 0 {
+            return bad("top_k = 0, expected at least 1".into());
+        }
+        if !(self.nms_distance.is_finite() && self.nms_distance >= 0.0) {
+            return bad(format!(
+                "nms_distance = {}, expected >= 0 m",
+                self.nms_distance
+            ));
+        }
+        if !(self.min_triangulation_angle_deg.is_finite()
+            && self.min_triangulation_angle_deg >= 0.0)
+        {
+            return bad(format!(
+                "min_triangulation_angle_deg = {}, expected >= 0",
+                self.min_triangulation_angle_deg
+            ));
+        }
+        if let Some(z) = self.table_z {
+            if !z.is_finite() {
+                return bad(format!("table_z = {z}, expected a finite height"));
+            }
+        }
+        if let Some(c) = &self.correspondence {
+            c.validate()?;
+        }
+        Ok(())
+    }
+}
+
+/// One 3-D grasp point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hypothesis {
+    /// Centre of the winning cell, base frame, metres.
+    pub position: Point3<f64>,
+    pub cell: usize,
+    /// Eq. 9: the sum over views of log P(y_j = 1 | C_i).
+    pub log_likelihood: f64,
+    /// How many views have a candidate ray (or stereo point) reaching the cell.
+    pub num_views: usize,
+    /// Wrist angle of the candidate that supports the point most strongly.
+    pub wrist_angle: f64,
+}
+
+/// A scored cell: Eq. 9's sum and which views reach it (bit i = view i).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScoredCell {
+    pub cell: usize,
+    pub log_likelihood: f64,
+    pub views: u32,
+}
+
+/// What [`Locator::locate`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Located {
+    /// Best first, at least `nms_distance` apart.
+    pub hypotheses: Vec<Hypothesis>,
+    /// How many cells some candidate ray reaches (all others have no support).
+    pub cells_scored: usize,
+    /// Hypotheses dropped by the correspondence check, if enabled.
+    pub rejected_by_correspondence: usize,
+}
+
+/// Most views one call combines (views are a bit set per cell).
+pub const MAX_VIEWS: usize = 32;
+
+/// The counting-algorithm locator, keeping its scratch memory between calls.
+pub struct Locator {
+    cfg: LocatorConfig,
+    grid: Grid,
+    scratch: counting::Scratch,
+}
+
+impl Locator {
+    pub fn new(cfg: LocatorConfig) -> Result<Self, LocateError> {
+        cfg.validate()?;
+        let grid = Grid::new(&cfg.grid)?;
+        Ok(Self {
+            scratch: counting::Scratch::new(grid.len()),
+            cfg,
+            grid,
+        })
+    }
+
+    pub fn config(&self) -> &LocatorConfig {
+        &self.cfg
+    }
+
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// The MAP grasp points of Eq. 9 by the counting algorithm. `images`,
+    /// if given (one per view, same order), enables the correspondence check.
+    pub fn locate(
+        &mut self,
+        views: &[View],
+        images: Option<&[GrayView<'_>]>,
+    ) -> Result<Located, LocateError> {
+        let prepared = prepare(&self.cfg, &self.grid, views)?;
+        let (hypotheses, rejected, reached) =
+            counting::locate(&self.cfg, &self.grid, &prepared, &mut self.scratch, images);
+        finish(&self.cfg, &prepared, hypotheses, rejected, reached)
+    }
+}
+
+/// Checks the views and keeps each one's rays above the threshold.
+pub(crate) fn prepare(
+    cfg: &LocatorConfig,
+    grid: &Grid,
+    views: &[View],
+) -> Result<Vec<PreparedView>, LocateError> {
+    if views.len() > MAX_VIEWS {
+        return Err(LocateError::TooManyViews {
+            max: MAX_VIEWS,
+            got: views.len(),
+        });
+    }
+    let mut prepared = Vec::with_capacity(views.len());
+    for v in views {
+        v.validate()?;
+        let c = v.camera.centre();
+        if grid.contains(&c) {
+            return Err(LocateError::CameraInsideGrid {
+                view: v.name.clone(),
+                position: [c.x, c.y, c.z],
+            });
+        }
+        prepared.push(PreparedView::new(v, cfg));
+    }
+    let mono = prepared.iter().filter(|p| !p.rays.is_empty()).count();
+    let stereo = prepared
+        .iter()
+        .any(|p| p.rays.iter().any(|r| r.candidate.depth.is_some()));
+    if mono < 2 && !stereo {
+        let names = |with: bool| {
+            views
+                .iter()
+                .zip(&prepared)
+                .filter(|(_, p)| p.rays.is_empty() != with)
+                .map(|(v, _)| v.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        return Err(LocateError::NotEnoughViews {
+            threshold: cfg.threshold,
+            usable: names(true),
+            without: names(false),
+        });
+    }
+    Ok(prepared)
+}
+
+/// Ranking and non-maximum suppression over `cells` (best first, ties by
+/// index so both algorithms agree exactly), with the correspondence check.
+/// Returns the hypotheses and how many cells the check rejected.
+pub(crate) fn select(
+    cfg: &LocatorConfig,
+    grid: &Grid,
+    views: &[PreparedView],
+    cells: &mut [ScoredCell],
+    images: Option<&[GrayView<'_>]>,
+) -> (Vec<Hypothesis>, usize) {
+    cells.sort_unstable_by(|a, b| {
+        b.log_likelihood
+            .total_cmp(&a.log_likelihood)
+            .then(a.cell.cmp(&b.cell))
+    });
+    let mut hypotheses: Vec<Hypothesis> = Vec::with_capacity(cfg.top_k);
+    let mut rejected = 0;
+    let nms2 = cfg.nms_distance * cfg.nms_distance;
+    for c in cells.iter() {
+        if hypotheses.len() == cfg.top_k {
+            break;
+        }
+        let p = grid.centre(c.cell);
+        if hypotheses
+            .iter()
+            .any(|h| (h.position - p).norm_squared() < nms2)
+        {
+            continue;
+        }
+        if let (Some(check), Some(images)) = (&cfg.correspondence, images) {
+            if !check.consistent(views, images, &p, c.views) {
+                rejected += 1;
+                continue;
+            }
+        }
+        hypotheses.push(Hypothesis {
+            position: p,
+            cell: c.cell,
+            log_likelihood: c.log_likelihood,
+            num_views: c.views.count_ones() as usize,
+            wrist_angle: strongest_wrist_angle(views, &p),
+        });
+    }
+    (hypotheses, rejected)
+}
+
+/// The checks shared by both algorithms once the hypotheses are chosen.
+pub(crate) fn finish(
+    cfg: &LocatorConfig,
+    views: &[PreparedView],
+    hypotheses: Vec<Hypothesis>,
+    rejected_by_correspondence: usize,
+    cells_scored: usize,
+) -> Result<Located, LocateError> {
+    let Some(best) = hypotheses.first() else {
+        return Err(LocateError::NoCellReached);
+    };
+    check_triangulation(cfg, views, best)?;
+    Ok(Located {
+        hypotheses,
+        cells_scored,
+        rejected_by_correspondence,
+    })
+}
+
+fn strongest_wrist_angle(views: &[PreparedView], p: &Point3<f64>) -> f64 {
+    let mut best = (f64::NEG_INFINITY, 0.0);
+    for v in views {
+        if let Some((u, px_v, z)) = v.project(p) {
+            for r in &v.rays {
+                let s = match v.spread(r, u, px_v, z) {
+                    model::Spread::Mono(s) | model::Spread::Stereo(s) => s,
+                    model::Spread::None => continue,
+                };
+                if s > best.0 {
+                    best = (s, r.candidate.wrist_angle);
+                }
+            }
+        }
+    }
+    best.1
+}
+
+/// Monocular support must come from rays that actually cross: the widest
+/// angle between the supporting cameras' lines of sight to the point.
+fn check_triangulation(
+    cfg: &LocatorConfig,
+    views: &[PreparedView],
+    best: &Hypothesis,
+) -> Result<(), LocateError> {
+    let supporting: Vec<&PreparedView> = views
+        .iter()
+        .filter(|v| v.field(&best.position).reached)
+        .collect();
+    if supporting
+        .iter()
+        .any(|v| v.field(&best.position).ln_stereo.is_finite())
+    {
+        return Ok(());
+    }
+    if supporting.len() < 2 {
+        let view = match supporting.first() {
+            Some(v) => v.name.clone(),
+            None => "none".into(),
+        };
+        return Err(LocateError::SingleViewSupport { view });
+    }
+    let dirs: Vec<_> = supporting
+        .iter()
+        .map(|v| (best.position - v.camera.centre()).normalize())
+        .collect();
+    let mut widest = 0.0f64;
+    for (i, a) in dirs.iter().enumerate() {
+        for b in &dirs[i + 1..] {
+            widest = widest.max(a.dot(b).clamp(-1.0, 1.0).acos());
+        }
+    }
+    let angle_deg = widest.to_degrees();
+    if angle_deg < cfg.min_triangulation_angle_deg {
+        return Err(LocateError::ParallelRays {
+            angle_deg,
+            min_deg: cfg.min_triangulation_angle_deg,
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,93 @@
+//! Recovering a known point, and how camera-pose error behaves with more views.
+
+mod common;
+
+use locate::{Locator, LocatorConfig};
+use nalgebra::Point3;
+use rand::Rng;
+
+#[test]
+fn noise_free_rays_recover_the_point_within_one_cell() {
+    let cfg = common::small_config();
+    let mut locator = Locator::new(cfg.clone()).unwrap();
+    for seed in 0..10u64 {
+        let mut rng = common::rng(100 + seed);
+        let truth = Point3::new(
+            rng.gen_range(0.3..0.5),
+            rng.gen_range(-0.1..0.1),
+            rng.gen_range(0.05..0.2),
+        );
+        let cams = common::ring(&mut rng, 2, truth);
+        let views: Vec<_> = cams
+            .iter()
+            .enumerate()
+            .map(|(i, c)| common::view(&mut rng, &format!("v{i}"), c, &truth, 0.0, 4, false))
+            .collect();
+        let best = locator.locate(&views, None).unwrap().hypotheses[0];
+        let err = (best.position - truth).norm();
+        assert!(
+            err <= cfg.grid.cell * 3f64.sqrt(),
+            "seed {seed}: error {err:.4} m"
+        );
+        assert_eq!(best.num_views, 2);
+        assert!(
+            (best.wrist_angle - 0.3).abs() < 1e-12,
+            "angle of the supporting candidate"
+        );
+    }
+}
+
+/// Mean error of the best hypothesis over trials with perturbed camera poses.
+fn mean_error(views_per_trial: usize, trials: u64) -> f64 {
+    let cfg = LocatorConfig {
+        top_k: 1,
+        ..common::small_config()
+    };
+    let mut locator = Locator::new(cfg).unwrap();
+    let mut total = 0.0;
+    for t in 0..trials {
+        let mut rng = common::rng(1000 + t);
+        let truth = Point3::new(
+            rng.gen_range(0.3..0.5),
+            rng.gen_range(-0.1..0.1),
+            rng.gen_range(0.05..0.2),
+        );
+        let cams = common::ring(&mut rng, views_per_trial, truth);
+        // The images are taken from the true poses, but the locator is told
+        // the measured ones: ~1 mm position error (Sec. 3.4, footnote 4) and
+        // a few milliradians of orientation error.
+        let views: Vec<_> = cams
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let mut v = common::view(&mut rng, &format!("v{i}"), c, &truth, 0.0, 0, false);
+                v.camera = common::perturb(&mut rng, c, 0.001, 0.004);
+                v
+            })
+            .collect();
+        let best = locator.locate(&views, None).unwrap().hypotheses[0];
+        total += (best.position - truth).norm();
+    }
+    total / trials as f64
+}
+
+#[test]
+fn with_pose_noise_the_error_shrinks_with_more_views() {
+    let two = mean_error(2, 40);
+    let five = mean_error(5, 40);
+    eprintln!("mean error of the best point: 2 views {two:.4} m, 5 views {five:.4} m");
+    assert!(five < two, "2 views: {two:.4} m, 5 views: {five:.4} m");
+    assert!(two < 0.03, "2 views: mean error {two:.4} m");
+}
+
+#[test]
+fn stereo_depth_alone_locates_the_point() {
+    let cfg = common::small_config();
+    let mut locator = Locator::new(cfg.clone()).unwrap();
+    let mut rng = common::rng(5);
+    let truth = Point3::new(0.42, 0.03, 0.12);
+    let cam = common::ring(&mut rng, 1, truth)[0];
+    let view = common::view(&mut rng, "stereo", &cam, &truth, 0.0, 3, true);
+    let best = locator.locate(&[view], None).unwrap().hypotheses[0];
+    assert!((best.position - truth).norm() <= cfg.grid.cell * 3f64.sqrt());
+}
