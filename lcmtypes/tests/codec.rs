@@ -237,6 +237,23 @@ fn rows_of_length_zero_decode_but_their_count_is_bounded() {
     m.probability = vec![Vec::new(); rows];
     assert!(matches!(
         grasp_candidates_t::decode(&m.encode().unwrap()).unwrap_err(),
-        DecodeError::TooManyEmptyElements { field: "stair.grasp_candidates_t.probability", .. }
+        DecodeError::TooManyEmptyElements {
+            field: "stair.grasp_candidates_t.probability",
+            ..
+        }
     ));
+}
+
+#[test]
+fn a_string_with_an_inner_nul_is_a_decode_error() {
+    // Found by the decode fuzzer (tests/fuzz/regressions/decode/f1-*): such a
+    // string decoded, but could not be encoded again.
+    let mut bytes = image(1, 1).encode().unwrap();
+    bytes[8 + 8 + 4 + 2] = 0; // "wrist" -> "wr\0st"
+    assert_eq!(
+        image_t::decode(&bytes).unwrap_err(),
+        DecodeError::StringHasNul {
+            field: "stair.image_t.camera"
+        }
+    );
 }

@@ -42,6 +42,8 @@ pub enum DecodeError {
     BadStringLength { field: &'static str, length: i32 },
     #[error("{field}: string is not terminated by NUL")]
     StringNotTerminated { field: &'static str },
+    #[error("{field}: string contains a NUL byte before its terminator")]
+    StringHasNul { field: &'static str },
     #[error("{field}: string is not valid UTF-8")]
     StringNotUtf8 { field: &'static str },
     #[error("{type_name}: {extra} unexpected bytes after the end of the message")]

@@ -1,7 +1,7 @@
 use crate::DecodeError;
 
 /// Most elements of zero wire size (e.g. rows of length 0) one array may hold.
-pub const MAX_EMPTY_ELEMENTS: i64 = 1 << 20;
+pub const MAX_EMPTY_ELEMENTS: i64 = 1 << 16;
 
 /// A bounds-checked cursor over an encoded message body.
 pub struct Reader<'a> {
@@ -72,6 +72,11 @@ impl<'a> Reader<'a> {
         let (text, nul) = bytes.split_at(bytes.len() - 1);
         if nul != [0] {
             return Err(DecodeError::StringNotTerminated { field });
+        }
+        // The writer refuses these (C would silently cut the string there),
+        // so accepting them would decode what cannot be sent again.
+        if text.contains(&0) {
+            return Err(DecodeError::StringHasNul { field });
         }
         String::from_utf8(text.to_vec()).map_err(|_| DecodeError::StringNotUtf8 { field })
     }

@@ -28,6 +28,9 @@ pub const MAX_LOG_CHANNEL_LEN: usize = 1000;
 /// Default bound on one event's data; larger lengths are treated as damage.
 pub const DEFAULT_MAX_EVENT_DATA: u64 = 256 << 20;
 const CHUNK: usize = 64 << 10;
+/// Event data is read in pieces of at most this much, so memory follows the
+/// bytes actually present rather than a possibly corrupt length field.
+const DATA_GROWTH: usize = 1 << 20;
 
 /// Writes an event log through liblcm's `lcm_eventlog_*` API.
 pub struct LogWriter {
@@ -531,13 +534,24 @@ impl<R: Read> LogReader<R> {
         };
         self.consume(head_len);
 
-        // The length is validated, so allocate it whole and fill it from
-        // the buffer, then straight from the stream.
-        let mut data = vec![0u8; data_len];
+        // Fill from the buffer, then straight from the stream, growing with
+        // what actually arrives: a corrupt length in a short file must not
+        // cost the claimed size in memory.
         let buffered = data_len.min(self.avail());
-        data[..buffered].copy_from_slice(&self.rest()[..buffered]);
+        let mut data = Vec::with_capacity(buffered.max(data_len.min(DATA_GROWTH)));
+        data.extend_from_slice(&self.rest()[..buffered]);
         self.consume(buffered);
-        let got = buffered + self.read_direct(&mut data[buffered..])?;
+        while data.len() < data_len {
+            let old = data.len();
+            let want = (data_len - old).min(DATA_GROWTH);
+            data.resize(old + want, 0);
+            let n = self.read_direct(&mut data[old..])?;
+            data.truncate(old + n);
+            if n < want {
+                break;
+            }
+        }
+        let got = data.len();
         if got < data_len {
             data.truncate(got);
             let mut event = encode_head(eventnum, utime, &channel, data_len);

@@ -105,6 +105,7 @@ fn messages() -> Vec<(String, Vec<u8>)> {
                 v: 80.25,
                 probability: 0.875,
                 wrist_angle: -1.5,
+                ..Default::default()
             }
             .encode()
         }),
@@ -133,6 +134,7 @@ fn messages() -> Vec<(String, Vec<u8>)> {
                         v: 2.5,
                         probability: 0.9,
                         wrist_angle: 0.3,
+                        ..Default::default()
                     },
                     stair::grasp_candidate_t::default(),
                 ],
@@ -312,7 +314,10 @@ fn main() {
     let long_channel = "C".repeat(999);
     write_log(
         "longest-channel.lcmlog",
-        &[(-1, &long_channel, b"\xed\xa1\xda\x01"), (i64::MAX, "Y", b"")],
+        &[
+            (-1, &long_channel, b"\xed\xa1\xda\x01"),
+            (i64::MAX, "Y", b""),
+        ],
     );
     let _ = fs::remove_file(&tmp);
     println!(

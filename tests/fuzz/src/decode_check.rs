@@ -124,7 +124,10 @@ pub const TYPED: &[(&str, TypedCheck)] = &[
         stair::pick_request_t::TYPE_NAME,
         typed::<stair::pick_request_t>,
     ),
-    (stair::pick_result_t::TYPE_NAME, typed::<stair::pick_result_t>),
+    (
+        stair::pick_result_t::TYPE_NAME,
+        typed::<stair::pick_result_t>,
+    ),
     (stair::pose_t::TYPE_NAME, typed::<stair::pose_t>),
     (
         stair::trajectory_point_t::TYPE_NAME,
@@ -142,7 +145,11 @@ fn typed<T: Message>(message: &[u8], via_json: &Result<Value, DecodeError>) {
     match (T::decode(message), via_json) {
         (Err(a), Err(b)) => assert_eq!(&a, b, "{name}: typed and JSON decoders disagree"),
         (Ok(m), Ok(json)) => {
-            assert_eq!(&m.to_json(), json, "{name}: to_json differs from decode_json");
+            assert_eq!(
+                &m.to_json(),
+                json,
+                "{name}: to_json differs from decode_json"
+            );
             assert_eq!(
                 m.encoded_size(),
                 message.len(),
@@ -156,11 +163,13 @@ fn typed<T: Message>(message: &[u8], via_json: &Result<Value, DecodeError>) {
                     bytes == message,
                     "{name}: decode then encode changed the bytes\n  in:  {message:02x?}\n  out: {bytes:02x?}"
                 ),
-                Err(e) if known_issue_encode(&e, json) => {}
                 Err(e) => panic!("{name}: decoded but does not re-encode: {e}\n  {json}"),
             }
         }
-        (Ok(m), Err(e)) => panic!("{name}: typed decode gave {}, decode_json gave {e}", m.to_json()),
+        (Ok(m), Err(e)) => panic!(
+            "{name}: typed decode gave {}, decode_json gave {e}",
+            m.to_json()
+        ),
         (Err(e), Ok(json)) => panic!("{name}: typed decode gave {e}, decode_json gave {json}"),
     }
 }
@@ -197,12 +206,20 @@ fn check_error(t: &TypeInfo, message: &[u8], e: &DecodeError) {
             assert!(length >= 0, "{text}");
             assert!(needed > remaining as u128, "{text}");
         }
+        DecodeError::TooManyEmptyElements { length, limit, .. } => {
+            assert_eq!(limit, lcm_codec::MAX_EMPTY_ELEMENTS, "{text}");
+            assert!(length > limit, "{text}");
+        }
         DecodeError::BadStringLength { length, .. } => assert!(length < 1, "{text}"),
         DecodeError::TrailingBytes { type_name, extra } => {
             assert_eq!(type_name, t.name);
             assert!(extra > 0 && extra <= message.len() - 8, "{text}");
         }
         DecodeError::StringNotTerminated { .. } | DecodeError::StringNotUtf8 { .. } => {}
+        // A variant added to lcm-codec since: only its Display is checked,
+        // rather than breaking this shared file's build.
+        #[allow(unreachable_patterns)]
+        _ => {}
     }
 }
 
@@ -210,7 +227,6 @@ fn check_json_round_trip(t: &TypeInfo, message: &[u8], json: &Value) {
     let name = t.name;
     let bytes = match (t.encode_json)(json) {
         Ok(bytes) => bytes,
-        Err(AnyTypeError::Encode(e)) if known_issue_encode(&e, json) => return,
         Err(e) => panic!("{name}: decode_json output does not encode: {e}\n  {json}"),
     };
     assert_eq!(
@@ -232,62 +248,10 @@ fn check_json_round_trip(t: &TypeInfo, message: &[u8], json: &Value) {
     let text = serde_json::to_string(json).expect("a JSON value always serialises");
     let parsed: Value = serde_json::from_str(&text)
         .unwrap_or_else(|e| panic!("{name}: printed JSON does not parse: {e}\n  {text}"));
+    // Exact, floats included: needs serde_json's `float_roundtrip` feature,
+    // which the workspace enables (finding F2 in README.md).
     assert!(
-        parsed == *json || known_issue_float_parse(&parsed, json),
+        parsed == *json,
         "{name}: JSON changed when printed and parsed\n  printed: {text}\n  parsed:  {parsed}"
     );
-}
-
-// Known findings that the checks let through so that fuzzing can go on past
-// them. Each is reported (see tests/fuzz/README.md, "Findings"); once fixed it
-// no longer occurs and its tolerance can go.
-
-/// F1: `Reader::string` accepts a string with a NUL byte before its
-/// terminator, but `Writer::put_string` refuses to encode one
-/// (`EncodeError::StringHasNul`), so such a message decodes and cannot be
-/// re-encoded. Tolerated only when the decoded message really has such a string.
-fn known_issue_encode(e: &EncodeError, json: &Value) -> bool {
-    matches!(e, EncodeError::StringHasNul { .. }) && has_string_with_nul(json)
-}
-
-fn has_string_with_nul(v: &Value) -> bool {
-    match v {
-        Value::String(s) => s.contains('\0'),
-        Value::Array(a) => a.iter().any(has_string_with_nul),
-        Value::Object(m) => m.values().any(has_string_with_nul),
-        _ => false,
-    }
-}
-
-/// F2: serde_json, as the workspace configures it (without its
-/// `float_roundtrip` feature), parses some shortest-round-trip float texts
-/// to a neighbouring f64 (e.g. `0.9238795325112867` reads back as
-/// `0.9238795325112868`, `9.135426255207133e-54` as `...131e-54`, 2 ULP
-/// off), so printed JSON does not always read back to the same numbers.
-/// Tolerated only when every difference is such a float whose printed text is
-/// right (std's parser gives back the original exactly) and serde_json's
-/// reading of it is a few ULP off.
-fn known_issue_float_parse(parsed: &Value, original: &Value) -> bool {
-    match (parsed, original) {
-        (Value::Number(p), Value::Number(o)) if p != o => {
-            let (Some(p), Some(o)) = (p.as_f64(), o.as_f64()) else {
-                return false;
-            };
-            let printed = serde_json::to_string(original).expect("a number prints");
-            printed.parse::<f64>().map(f64::to_bits) == Ok(o.to_bits())
-                && p.is_finite()
-                && (p.to_bits() as i64).abs_diff(o.to_bits() as i64) <= 4
-        }
-        (Value::Array(p), Value::Array(o)) => {
-            p.len() == o.len()
-                && p.iter().zip(o).all(|(p, o)| p == o || known_issue_float_parse(p, o))
-        }
-        (Value::Object(p), Value::Object(o)) => {
-            p.len() == o.len()
-                && p.iter().zip(o).all(|((pk, pv), (ok, ov))| {
-                    pk == ok && (pv == ov || known_issue_float_parse(pv, ov))
-                })
-        }
-        _ => false,
-    }
 }

@@ -48,7 +48,11 @@ pub fn check_log(input: &[u8]) -> Vec<LogItem> {
 
     // A small data bound turns some events into damage; the invariants stay.
     let max = seed % 64;
-    read_checked(LogReader::from_bytes(input).with_max_data_len(max), input, max);
+    read_checked(
+        LogReader::from_bytes(input).with_max_data_len(max),
+        input,
+        max,
+    );
     items
 }
 
@@ -70,19 +74,27 @@ fn encoded(e: &LogEvent) -> Vec<u8> {
 }
 
 /// Reads every item, checking the tiling invariants as it goes.
-pub fn read_checked<R: Read>(mut reader: LogReader<R>, input: &[u8], max_data: u64) -> Vec<LogItem> {
+pub fn read_checked<R: Read>(
+    mut reader: LogReader<R>,
+    input: &[u8],
+    max_data: u64,
+) -> Vec<LogItem> {
     let len = input.len() as u64;
     let mut pos = 0u64;
     let mut items = Vec::new();
     while let Some(item) = reader.next() {
-        let item = item.unwrap_or_else(|e| panic!("I/O error at offset {pos} from in-memory input: {e}"));
+        let item =
+            item.unwrap_or_else(|e| panic!("I/O error at offset {pos} from in-memory input: {e}"));
         assert!(
             items.len() <= input.len(),
             "more items than input bytes: the reader is not making progress ({item:?})"
         );
         match &item {
             LogItem::Event(e) => {
-                assert_eq!(e.offset, pos, "event does not start where the last item ended");
+                assert_eq!(
+                    e.offset, pos,
+                    "event does not start where the last item ended"
+                );
                 assert!(
                     (1..=MAX_LOG_CHANNEL_LEN).contains(&e.channel.len()),
                     "event at {pos} has a {}-byte channel",
@@ -95,7 +107,10 @@ pub fn read_checked<R: Read>(mut reader: LogReader<R>, input: &[u8], max_data: u
                 );
                 let bytes = encoded(e);
                 let end = pos + bytes.len() as u64;
-                assert!(end <= len, "event at {pos} runs past the end of input ({end} > {len})");
+                assert!(
+                    end <= len,
+                    "event at {pos} runs past the end of input ({end} > {len})"
+                );
                 assert!(
                     input[pos as usize..end as usize] == bytes[..],
                     "event at {pos} is not the bytes at its offset: {e:?}"
@@ -107,19 +122,32 @@ pub fn read_checked<R: Read>(mut reader: LogReader<R>, input: &[u8], max_data: u
                 skipped_bytes,
                 reason,
             } => {
-                assert_eq!(*offset, pos, "damage does not start where the last item ended: {item:?}");
+                assert_eq!(
+                    *offset, pos,
+                    "damage does not start where the last item ended: {item:?}"
+                );
                 assert!(*skipped_bytes > 0, "damage that skips nothing: {item:?}");
                 assert!(!reason.is_empty());
                 pos += skipped_bytes;
-                assert!(pos <= len, "damage runs past the end of input ({pos} > {len}): {item:?}");
+                assert!(
+                    pos <= len,
+                    "damage runs past the end of input ({pos} > {len}): {item:?}"
+                );
             }
         }
-        assert_eq!(reader.offset(), pos, "offset() is not where the next item starts");
+        assert_eq!(
+            reader.offset(),
+            pos,
+            "offset() is not where the next item starts"
+        );
         items.push(item);
     }
     assert_eq!(pos, len, "items cover {pos} of {len} input bytes");
     assert_eq!(reader.offset(), len);
-    assert!(reader.next().is_none(), "items after the reader said it was done");
+    assert!(
+        reader.next().is_none(),
+        "items after the reader said it was done"
+    );
     items
 }
 
@@ -150,7 +178,7 @@ impl<'a> Trickle<'a> {
 impl Read for Trickle<'_> {
     fn read(&mut self, out: &mut [u8]) -> io::Result<usize> {
         let r = self.next_random();
-        if r % 11 == 0 {
+        if r % 11 == 1 {
             return Err(io::ErrorKind::Interrupted.into());
         }
         let n = ((r >> 8) % 40 + 1) as usize;
@@ -329,7 +357,11 @@ pub fn check_recipe(recipe: &[u8]) {
             v.iter()
                 .map(|x| {
                     let (a, b) = x.range();
-                    let kind = if matches!(x, Expected::Event(_)) { "event" } else { "damage" };
+                    let kind = if matches!(x, Expected::Event(_)) {
+                        "event"
+                    } else {
+                        "damage"
+                    };
                     format!("{kind} {a}..{b}")
                 })
                 .collect::<Vec<_>>()
