@@ -15,7 +15,7 @@
 //! same bytes, since NaN becomes `null` and comes back as a canonical NaN), and
 //! its JSON text must parse back to the same JSON value.
 
-use lcm_codec::{AnyTypeError, DecodeError, EncodeError, Message, TypeInfo};
+use lcm_codec::{DecodeError, Message, TypeInfo};
 use lcmtypes::{stair, ALL_TYPES};
 use serde_json::Value;
 
