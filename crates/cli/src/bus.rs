@@ -105,7 +105,12 @@ pub fn check(args: &CheckArgs) -> Result<()> {
         }
         return Ok(());
     }
-    if args.count == 0 || args.width <= 0 || args.height <= 0 || args.rate.is_nan() || args.rate < 0.0 {
+    if args.count == 0
+        || args.width <= 0
+        || args.height <= 0
+        || args.rate.is_nan()
+        || args.rate < 0.0
+    {
         bail!("--count, --width and --height must be positive and --rate not negative");
     }
     let mut child = Command::new(&exe)
