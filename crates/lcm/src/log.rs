@@ -201,7 +201,17 @@ pub struct LogReader<R> {
     offset: u64,
     max_data_len: u64,
     done: bool,
+    /// Events recovered from inside a damaged event since the last intact
+    /// one (see [`MAX_NESTED_RECOVERIES`]).
+    nested: u32,
 }
+
+/// A crash-truncated write hides the next event or two inside it; a chain
+/// of fake headers nested one inside the next (only crafted input has one)
+/// would make recovery re-read the rest of the input once per level, which
+/// is quadratic. Past this depth the reader stops looking inside damaged
+/// events and resynchronises instead.
+pub const MAX_NESTED_RECOVERIES: u32 = 8;
 
 impl LogReader<File> {
     /// Opens a log file for reading.
@@ -284,6 +294,7 @@ impl<R: Read> LogReader<R> {
             offset: 0,
             max_data_len: DEFAULT_MAX_EVENT_DATA,
             done: false,
+            nested: 0,
         }
     }
 
@@ -413,6 +424,17 @@ impl<R: Read> LogReader<R> {
     /// starts. Used when an event turns out not to end where it claims,
     /// typically a write cut short by a crash with later events after it.
     fn find_embedded(&mut self, span: &[u8]) -> io::Result<Option<usize>> {
+        if self.nested >= MAX_NESTED_RECOVERIES {
+            return Ok(None);
+        }
+        let found = self.scan_embedded(span)?;
+        if found.is_some() {
+            self.nested += 1;
+        }
+        Ok(found)
+    }
+
+    fn scan_embedded(&mut self, span: &[u8]) -> io::Result<Option<usize>> {
         // A candidate's header may run past the span; buffer enough of what
         // follows that the answer never depends on how reads were chunked.
         self.fill_to(HEADER_LEN)?;
@@ -581,6 +603,7 @@ impl<R: Read> LogReader<R> {
                 }));
             }
         }
+        self.nested = 0;
         Ok(Some(LogItem::Event(LogEvent {
             offset: start,
             eventnum,

@@ -468,3 +468,41 @@ fn randomly_damaged_logs_are_tiled_by_events_and_damage() {
         assert_eq!(read, trickled, "round {round}");
     }
 }
+
+/// Regression for the fuzzing note F4: fake headers nested one inside the
+/// next, all claiming data up to the same end, then a byte that is no sync
+/// word. Recovery looks inside damaged events only a bounded number of
+/// times in a row, so the work stays linear in the input.
+#[test]
+fn nested_fake_headers_are_recovered_only_to_a_bounded_depth() {
+    let levels = 200usize;
+    let end = 29 * levels;
+    let mut log = Vec::with_capacity(end + 1);
+    for i in 0..levels {
+        let data_len = end - (29 * i + 29);
+        log.extend_from_slice(&SYNC_WORD.to_be_bytes());
+        log.extend_from_slice(&(i as i64).to_be_bytes());
+        log.extend_from_slice(&0i64.to_be_bytes());
+        log.extend_from_slice(&1i32.to_be_bytes());
+        log.extend_from_slice(&(data_len as i32).to_be_bytes());
+        log.push(b'X');
+    }
+    log.extend_from_slice(&[0x55; 8]);
+    let read = items(LogReader::from_bytes(&log));
+    let nested = read
+        .iter()
+        .take_while(
+            |i| matches!(i, LogItem::Damage { reason, .. } if reason.contains("starts inside it")),
+        )
+        .count();
+    assert_eq!(nested as u32, lcm::log::MAX_NESTED_RECOVERIES, "{read:#?}");
+    // Every byte is still accounted for, once.
+    let covered: u64 = read
+        .iter()
+        .map(|i| match i {
+            LogItem::Event(e) => 28 + e.channel.len() as u64 + e.data.len() as u64,
+            LogItem::Damage { skipped_bytes, .. } => *skipped_bytes,
+        })
+        .sum();
+    assert_eq!(covered, log.len() as u64);
+}
