@@ -228,7 +228,12 @@ fn a_user_mesh_makes_a_labelled_scene() {
         stl.push_str("facet normal 0 0 0\nouter loop\n");
         for &i in t {
             let p = m.positions()[i as usize];
-            stl.push_str(&format!("vertex {} {} {}\n", p.x * 1000.0, p.y * 1000.0, p.z * 1000.0));
+            stl.push_str(&format!(
+                "vertex {} {} {}\n",
+                p.x * 1000.0,
+                p.y * 1000.0,
+                p.z * 1000.0
+            ));
         }
         stl.push_str("endloop\nendfacet\n");
     }
