@@ -5,6 +5,7 @@ mod bus;
 mod log_dump;
 mod netns;
 mod spy;
+mod synth_cmd;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -28,6 +29,9 @@ enum Command {
         #[command(subcommand)]
         command: LogCommand,
     },
+    /// Render the synthetic training set (Sec. 3.2): labelled images of the
+    /// training classes. Rerunning with the same arguments resumes.
+    Synth(synth_cmd::SynthArgs),
     /// Start Debian's lcm-spy with the stair message types on its classpath.
     Spy(spy::SpyArgs),
     /// Benchmarks that print figures (medians, ratios against a baseline run
@@ -122,6 +126,7 @@ fn main() -> Result<()> {
             command: BusCommand::Listen(args),
         } => bus::listen(&args),
         Command::Spy(args) => spy::run_spy(&args),
+        Command::Synth(args) => synth_cmd::run(&args),
         Command::Netns { command } => netns::exec_isolated(&command),
     }
 }
