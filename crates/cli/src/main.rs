@@ -6,6 +6,7 @@ mod log_dump;
 mod netns;
 mod spy;
 mod synth_cmd;
+mod train_cmd;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -32,6 +33,12 @@ enum Command {
     /// Render the synthetic training set (Sec. 3.2): labelled images of the
     /// training classes. Rerunning with the same arguments resumes.
     Synth(synth_cmd::SynthArgs),
+    /// Fit the grasp-point model (Eq. 2 and the Appendix's orientation) on a
+    /// `stair synth` dataset; prints held-out metrics at the end.
+    Train(train_cmd::TrainArgs),
+    /// Patch-level metrics of a model on a dataset (balanced accuracy as in
+    /// Sec. 6.1, precision/recall, ROC AUC, orientation within 30 degrees), per class.
+    Eval(train_cmd::EvalArgs),
     /// Start Debian's lcm-spy with the stair message types on its classpath.
     Spy(spy::SpyArgs),
     /// Benchmarks that print figures (medians, ratios against a baseline run
@@ -127,6 +134,8 @@ fn main() -> Result<()> {
         } => bus::listen(&args),
         Command::Spy(args) => spy::run_spy(&args),
         Command::Synth(args) => synth_cmd::run(&args),
+        Command::Train(args) => train_cmd::train(&args),
+        Command::Eval(args) => train_cmd::eval(&args),
         Command::Netns { command } => netns::exec_isolated(&command),
     }
 }

@@ -1,0 +1,203 @@
+//! `stair train` and `stair eval` over `stair synth` datasets.
+
+use anyhow::{bail, Context, Result};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use synth::ImageRecord;
+
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// A `stair synth` output directory.
+    #[arg(long)]
+    data: PathBuf,
+    /// Where to write the model (JSON; written atomically).
+    #[arg(long)]
+    out: PathBuf,
+    /// Train on these classes only (Sec. 6.4); default: every class in the data.
+    #[arg(long, value_delimiter = ',')]
+    classes: Vec<String>,
+    /// Also fit one model per class, selected by class at prediction time.
+    #[arg(long)]
+    per_class: bool,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Fraction of the images held out for the metrics printed at the end.
+    #[arg(long, default_value_t = 0.1)]
+    holdout: f64,
+}
+
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    #[arg(long)]
+    model: PathBuf,
+    /// A `stair synth` output directory (use another seed than training).
+    #[arg(long)]
+    data: PathBuf,
+    /// Use the class-specific model of each image's class (Sec. 6.4).
+    #[arg(long)]
+    class_specific: bool,
+}
+
+fn print_metrics(scores: &detector::Scores) -> Result<()> {
+    let mut by_class: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+    for (i, c) in scores.classes.iter().enumerate() {
+        by_class.entry(c).or_default().push(i);
+    }
+    println!(
+        "{:<16} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
+        "class", "patches", "positive", "bal.acc", "precision", "recall", "ROC AUC"
+    );
+    let row = |name: &str, m: &detector::Metrics| {
+        println!(
+            "{:<16} {:>9} {:>9} {:>8.1}% {:>9} {:>8.1}% {:>9.4}",
+            name,
+            m.patches,
+            m.positives,
+            100.0 * m.balanced_accuracy,
+            m.precision
+                .map_or("-".into(), |p| format!("{:.1}%", 100.0 * p)),
+            100.0 * m.recall,
+            m.roc_auc
+        );
+    };
+    for (class, idx) in &by_class {
+        let p: Vec<f64> = idx.iter().map(|&i| scores.probability[i]).collect();
+        let l: Vec<bool> = idx.iter().map(|&i| scores.labels[i]).collect();
+        match detector::metrics(&p, &l, None) {
+            Ok(m) => row(class, &m),
+            Err(e) => println!("{class:<16} {e}"),
+        }
+    }
+    let all = detector::metrics(
+        &scores.probability,
+        &scores.labels,
+        Some((&scores.predicted_angles, &scores.true_angles)),
+    )?;
+    row("all", &all);
+    if let Some(o) = all.orientation_within_30 {
+        println!(
+            "orientation: {:.1}% of {} predicted angles within 30 degrees",
+            100.0 * o,
+            scores.true_angles.len()
+        );
+    }
+    Ok(())
+}
+
+fn extractor() -> vision::FeatureExtractor {
+    vision::FeatureExtractor::new(detector::DEFAULT_PATCH).expect("the default patch size is valid")
+}
+
+pub fn train(args: &TrainArgs) -> Result<()> {
+    if !(0.0..1.0).contains(&args.holdout) {
+        bail!("--holdout {} must be in [0, 1)", args.holdout);
+    }
+    let manifest = detector::read_manifest(&args.data)?;
+    let (mut fit, mut held): (Vec<ImageRecord>, Vec<ImageRecord>) = (Vec::new(), Vec::new());
+    for r in &manifest.images {
+        // A seeded split, stable under reordering: by each image's own hash.
+        let u = (synth::image_seed(args.seed ^ 0x5eed, r.index) >> 11) as f64 / (1u64 << 53) as f64;
+        if u < args.holdout {
+            held.push(r.clone());
+        } else {
+            fit.push(r.clone());
+        }
+    }
+    if !args.classes.is_empty() {
+        fit.retain(|r| args.classes.contains(&r.class));
+        held.retain(|r| args.classes.contains(&r.class));
+        if fit.is_empty() {
+            bail!(
+                "no training image of the classes {:?} in {}",
+                args.classes,
+                args.data.display()
+            );
+        }
+    }
+    let start = std::time::Instant::now();
+    let total = fit.len();
+    eprintln!("computing features of {total} images ...");
+    let rows = detector::training_rows(
+        &args.data,
+        &fit,
+        detector::DEFAULT_PATCH,
+        3,
+        args.seed,
+        |n| {
+            if n % 250 == 0 || n == total {
+                eprintln!(
+                    "  {n}/{total} images, {:.1} s",
+                    start.elapsed().as_secs_f64()
+                );
+            }
+        },
+    )?;
+    let n = rows.labels.len();
+    eprintln!(
+        "{n} training patches ({} positive); fitting ...",
+        rows.labels.iter().filter(|&&l| l).count()
+    );
+    let x = learn::Features::new(&rows.features, n, rows.dims)?;
+    let classes: Vec<&str> = rows.classes.iter().map(String::as_str).collect();
+    let data = learn::TrainingData {
+        features: x,
+        labels: &rows.labels,
+        angles: Some(&rows.angles),
+        classes: Some(&classes),
+    };
+    let cfg = learn::TrainConfig {
+        params: learn::TrainingParams {
+            seed: args.seed,
+            class_filter: (!args.classes.is_empty()).then(|| args.classes.clone()),
+            per_class: args.per_class,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let models = learn::train(
+        &data,
+        detector::model_layout(&extractor()),
+        &manifest.hash,
+        &cfg,
+    )?;
+    models
+        .save(&args.out)
+        .with_context(|| format!("saving the model to {}", args.out.display()))?;
+    eprintln!(
+        "model written to {} after {:.1} s",
+        args.out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    if held.is_empty() {
+        println!("no held-out images (--holdout 0)");
+        return Ok(());
+    }
+    println!("held-out: {} images", held.len());
+    let scores = detector::score(&args.data, &held, detector::DEFAULT_PATCH, &models, false)?;
+    print_metrics(&scores)
+}
+
+pub fn eval(args: &EvalArgs) -> Result<()> {
+    let layout = detector::model_layout(&extractor());
+    let models = learn::ModelSet::load(&args.model, &layout)?;
+    let manifest = detector::read_manifest(&args.data)?;
+    if manifest.hash == models.manifest_hash {
+        tracing::warn!(
+            "evaluating on the model's own training set ({}): expect optimistic figures",
+            manifest.hash
+        );
+    }
+    let scores = detector::score(
+        &args.data,
+        &manifest.images,
+        detector::DEFAULT_PATCH,
+        &models,
+        args.class_specific,
+    )?;
+    println!(
+        "{} images of {}",
+        manifest.images.len(),
+        args.data.display()
+    );
+    print_metrics(&scores)
+}

@@ -1,0 +1,302 @@
+//! The 2-D detector of Sec. 3.3-3.4 and the glue that trains and evaluates
+//! it on `stair synth` datasets.
+//!
+//! A patch is a positive example when a visible grasp label (its segment,
+//! sampled every pixel) passes through it (Sec. 3.2: the synthetic labels are
+//! exact); its angle target is the label's image-plane angle when that is
+//! well defined. Occluded labels give no positives.
+
+use learn::{FeatureLayout, Features, ModelSet};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use synth::{ImageRecord, Manifest};
+use vision::{FeatureConfig, FeatureExtractor, PatchGrid};
+
+#[derive(Debug, thiserror::Error)]
+pub enum DetectError {
+    #[error("{path}: {reason}")]
+    Dataset { path: PathBuf, reason: String },
+    #[error("{path}: {source}")]
+    Image {
+        path: PathBuf,
+        source: image::ImageError,
+    },
+    #[error("features of {path}: {source}")]
+    Features {
+        path: PathBuf,
+        source: vision::VisionError,
+    },
+    #[error(transparent)]
+    Learn(#[from] learn::LearnError),
+}
+
+/// The patch size the default model uses (a 32 x 24 grid at 320 x 240).
+pub const DEFAULT_PATCH: FeatureConfig = FeatureConfig {
+    patch_width: 10,
+    patch_height: 10,
+};
+
+/// The layout record a model file stores for features of `extractor`.
+pub fn model_layout(extractor: &FeatureExtractor) -> FeatureLayout {
+    let l = extractor.layout(false);
+    FeatureLayout::new(l.id(), l.dim())
+}
+
+/// Reads `DIR/manifest.json`.
+pub fn read_manifest(dir: &Path) -> Result<Manifest, DetectError> {
+    let path = dir.join("manifest.json");
+    let bytes = std::fs::read(&path).map_err(|e| DetectError::Dataset {
+        path: path.clone(),
+        reason: format!("{e} (is this a `stair synth` output directory?)"),
+    })?;
+    serde_json::from_slice(&bytes).map_err(|e| DetectError::Dataset {
+        path,
+        reason: e.to_string(),
+    })
+}
+
+/// Per patch of `grid`: positive?, and the angle target (NaN if none).
+pub fn patch_labels(record: &ImageRecord, grid: &PatchGrid) -> (Vec<bool>, Vec<f64>) {
+    let n = grid.len();
+    let (mut pos, mut angle) = (vec![false; n], vec![f64::NAN; n]);
+    for l in record.labels.iter().filter(|l| l.visible) {
+        let [a, b] = l.ends;
+        let steps = ((b[0] - a[0]).hypot(b[1] - a[1]).ceil() as usize).max(1);
+        let points = (0..=steps)
+            .map(|k| {
+                let t = k as f64 / steps as f64;
+                (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))
+            })
+            .chain(std::iter::once((l.u, l.v)));
+        for (u, v) in points {
+            if let Some((r, c)) = grid.patch_at(u, v) {
+                let i = grid.index(r, c);
+                pos[i] = true;
+                if l.angle_reliable {
+                    angle[i] = l.angle;
+                }
+            }
+        }
+    }
+    (pos, angle)
+}
+
+/// One image's features and patch labels.
+pub struct ImageRows {
+    pub record: ImageRecord,
+    pub grid: PatchGrid,
+    pub features: Vec<f64>,
+    pub labels: Vec<bool>,
+    pub angles: Vec<f64>,
+}
+
+fn load_image(
+    dir: &Path,
+    record: &ImageRecord,
+    extractor: &mut FeatureExtractor,
+) -> Result<ImageRows, DetectError> {
+    let path = dir.join(&record.image);
+    let img = image::open(&path)
+        .map_err(|source| DetectError::Image {
+            path: path.clone(),
+            source,
+        })?
+        .to_rgb8();
+    let f = extractor
+        .extract(&img)
+        .map_err(|source| DetectError::Features { path, source })?;
+    let grid = *f.grid();
+    let (labels, angles) = patch_labels(record, &grid);
+    Ok(ImageRows {
+        record: record.clone(),
+        grid,
+        features: f.into_data(),
+        labels,
+        angles,
+    })
+}
+
+/// Computes every image's rows in parallel and hands them to `each` in
+/// index order of completion (memory holds only the images in flight).
+pub fn for_each_image(
+    dir: &Path,
+    records: &[ImageRecord],
+    config: FeatureConfig,
+    each: impl Fn(ImageRows) + Sync,
+) -> Result<(), DetectError> {
+    records.par_iter().try_for_each_init(
+        || FeatureExtractor::new(config).expect("patch size checked by the caller"),
+        |ex, r| {
+            each(load_image(dir, r, ex)?);
+            Ok(())
+        },
+    )
+}
+
+/// Training rows: all positives and up to `negatives_per_positive` x (at
+/// least 1) negatives per image, sampled with `seed` (the paper trains on a
+/// balanced set; keeping every negative of 2500 images would be 7 GB).
+pub struct TrainingRows {
+    pub features: Vec<f64>,
+    pub dims: usize,
+    pub labels: Vec<bool>,
+    pub angles: Vec<f64>,
+    pub classes: Vec<String>,
+}
+
+pub fn training_rows(
+    dir: &Path,
+    records: &[ImageRecord],
+    config: FeatureConfig,
+    negatives_per_positive: usize,
+    seed: u64,
+    progress: impl Fn(usize) + Sync,
+) -> Result<TrainingRows, DetectError> {
+    let dims = vision::FeatureLayout::new(config.patch_width, config.patch_height, false).dim();
+    let parts = std::sync::Mutex::new(Vec::with_capacity(records.len()));
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    for_each_image(dir, records, config, |rows| {
+        let mut rng =
+            rand_chacha::ChaCha8Rng::seed_from_u64(synth::image_seed(seed, rows.record.index));
+        let positives: Vec<usize> = (0..rows.labels.len()).filter(|&i| rows.labels[i]).collect();
+        let mut negatives: Vec<usize> = (0..rows.labels.len())
+            .filter(|&i| !rows.labels[i])
+            .collect();
+        negatives.shuffle(&mut rng);
+        negatives.truncate(negatives_per_positive * positives.len().max(1));
+        let keep: Vec<usize> = positives.into_iter().chain(negatives).collect();
+        let mut f = Vec::with_capacity(keep.len() * dims);
+        for &i in &keep {
+            f.extend_from_slice(&rows.features[i * dims..(i + 1) * dims]);
+        }
+        let part = (
+            rows.record.index,
+            f,
+            keep.iter().map(|&i| rows.labels[i]).collect::<Vec<_>>(),
+            keep.iter().map(|&i| rows.angles[i]).collect::<Vec<_>>(),
+            rows.record.class.clone(),
+        );
+        parts.lock().expect("no panic while held").push(part);
+        progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+    })?;
+    // In image order, whatever order the threads finished in.
+    let mut parts = parts.into_inner().expect("no panic while held");
+    parts.sort_by_key(|p| p.0);
+    let mut out = TrainingRows {
+        features: Vec::new(),
+        dims,
+        labels: Vec::new(),
+        angles: Vec::new(),
+        classes: Vec::new(),
+    };
+    for (_, f, l, a, c) in parts {
+        out.classes.extend(std::iter::repeat_n(c, l.len()));
+        out.features.extend(f);
+        out.labels.extend(l);
+        out.angles.extend(a);
+    }
+    Ok(out)
+}
+
+/// Patch-level scores of a model on a dataset, for the paper's metrics.
+#[derive(Debug, Default, Clone)]
+pub struct Scores {
+    /// Eq. 2 probability per patch, with its label and image class.
+    pub probability: Vec<f64>,
+    pub labels: Vec<bool>,
+    pub classes: Vec<String>,
+    /// Predicted and true angle of positives with a reliable angle.
+    pub predicted_angles: Vec<f64>,
+    pub true_angles: Vec<f64>,
+}
+
+/// Scores every patch of every image (no subsampling): balanced accuracy
+/// over all patches is how the paper's 94.2% is measured (Sec. 6.1).
+pub fn score(
+    dir: &Path,
+    records: &[ImageRecord],
+    config: FeatureConfig,
+    models: &ModelSet,
+    class_specific: bool,
+) -> Result<Scores, DetectError> {
+    let dims = models.layout.dims;
+    let parts = std::sync::Mutex::new(Vec::new());
+    let failure = std::sync::Mutex::new(None);
+    for_each_image(dir, records, config, |rows| {
+        let run = || -> Result<_, DetectError> {
+            let x = Features::new(&rows.features, rows.labels.len(), dims)?;
+            let class = class_specific.then_some(rows.record.class.as_str());
+            let model = models.select(class).model;
+            let p = model.predict_proba(x)?;
+            let angles = model.predict_angles(x).ok();
+            Ok((
+                rows.record.index,
+                p,
+                rows.labels,
+                rows.angles,
+                rows.record.class,
+                angles,
+            ))
+        };
+        match run() {
+            Ok(part) => parts.lock().expect("no panic while held").push(part),
+            Err(e) => *failure.lock().expect("no panic while held") = Some(e),
+        }
+    })?;
+    if let Some(e) = failure.into_inner().expect("no panic while held") {
+        return Err(e);
+    }
+    let mut parts = parts.into_inner().expect("no panic while held");
+    parts.sort_by_key(|p| p.0);
+    let mut s = Scores::default();
+    for (_, p, l, a, c, pred) in parts {
+        if let Some(pred) = pred {
+            for i in 0..l.len() {
+                if l[i] && a[i].is_finite() {
+                    s.predicted_angles.push(pred[i]);
+                    s.true_angles.push(a[i]);
+                }
+            }
+        }
+        s.classes.extend(std::iter::repeat_n(c, l.len()));
+        s.probability.extend(p);
+        s.labels.extend(l);
+    }
+    Ok(s)
+}
+
+/// The metrics `stair eval` prints, for one subset of patches.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Metrics {
+    pub patches: usize,
+    pub positives: usize,
+    pub balanced_accuracy: f64,
+    /// `None` when no patch scores at or above 0.5.
+    pub precision: Option<f64>,
+    pub recall: f64,
+    pub roc_auc: f64,
+    /// Fraction of predicted angles within 30 degrees (Appendix), if any.
+    pub orientation_within_30: Option<f64>,
+}
+
+pub fn metrics(
+    probability: &[f64],
+    labels: &[bool],
+    angles: Option<(&[f64], &[f64])>,
+) -> Result<Metrics, DetectError> {
+    let pr = learn::precision_recall(probability, labels, 0.5)?;
+    Ok(Metrics {
+        patches: labels.len(),
+        positives: labels.iter().filter(|&&l| l).count(),
+        balanced_accuracy: learn::balanced_accuracy(probability, labels, 0.5)?,
+        precision: pr.precision,
+        recall: pr.recall,
+        roc_auc: learn::roc_auc(probability, labels)?,
+        orientation_within_30: match angles {
+            Some((p, t)) if !p.is_empty() => Some(learn::orientation_accuracy(p, t, 30.0)?),
+            _ => None,
+        },
+    })
+}

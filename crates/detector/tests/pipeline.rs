@@ -1,0 +1,94 @@
+//! Labels from synthetic datasets, and the train/score loop on a tiny one.
+
+use synth::{generate, training_classes, Label, Parameters};
+
+fn label(ends: [[f64; 2]; 2], visible: bool) -> Label {
+    Label {
+        u: (ends[0][0] + ends[1][0]) / 2.0,
+        v: (ends[0][1] + ends[1][1]) / 2.0,
+        ends,
+        depth: 0.5,
+        visible,
+        angle: 0.25,
+        angle_reliable: true,
+        base: [0.0; 3],
+    }
+}
+
+#[test]
+fn a_visible_segment_marks_the_patches_it_crosses_and_an_occluded_one_none() {
+    let grid = vision::PatchGrid::new(100, 60, 10, 10).unwrap();
+    let mut record: synth::ImageRecord = serde_json::from_value(serde_json::json!({
+        "index": 0, "seed": 0, "class": "pencil", "width": 100, "height": 60,
+        "image": "", "depth": "", "ids": "", "camera": null, "labels": []
+    }))
+    .unwrap();
+    record.labels = vec![
+        label([[12.0, 15.0], [38.0, 15.0]], true),
+        label([[70.0, 45.0], [70.0, 45.0]], false),
+    ];
+    let (pos, angle) = detector::patch_labels(&record, &grid);
+    let positive: Vec<usize> = (0..pos.len()).filter(|&i| pos[i]).collect();
+    assert_eq!(
+        positive,
+        vec![grid.index(1, 1), grid.index(1, 2), grid.index(1, 3)]
+    );
+    assert!(positive.iter().all(|&i| angle[i] == 0.25));
+    assert!(angle.iter().enumerate().all(|(i, a)| pos[i] || a.is_nan()));
+}
+
+#[test]
+fn a_model_trained_on_a_tiny_dataset_scores_every_patch() {
+    let dir = tempfile::tempdir().unwrap();
+    let params = Parameters {
+        count: 8,
+        seed: 3,
+        width: 96,
+        height: 72,
+        classes: training_classes(),
+    };
+    let manifest = generate(dir.path(), &params, |_| {}).unwrap();
+    let rows = detector::training_rows(
+        dir.path(),
+        &manifest.images,
+        detector::DEFAULT_PATCH,
+        3,
+        0,
+        |_| {},
+    )
+    .unwrap();
+    assert!(rows.labels.iter().any(|&l| l) && rows.labels.iter().any(|&l| !l));
+    assert_eq!(rows.features.len(), rows.labels.len() * rows.dims);
+    assert_eq!(rows.dims, 459);
+    let x = learn::Features::new(&rows.features, rows.labels.len(), rows.dims).unwrap();
+    let data = learn::TrainingData {
+        features: x,
+        labels: &rows.labels,
+        angles: Some(&rows.angles),
+        classes: None,
+    };
+    let ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).unwrap();
+    let models = learn::train(
+        &data,
+        detector::model_layout(&ex),
+        &manifest.hash,
+        &Default::default(),
+    )
+    .unwrap();
+    let scores = detector::score(
+        dir.path(),
+        &manifest.images,
+        detector::DEFAULT_PATCH,
+        &models,
+        false,
+    )
+    .unwrap();
+    assert_eq!(
+        scores.probability.len(),
+        8 * 9 * 7,
+        "every patch of every image"
+    );
+    let m = detector::metrics(&scores.probability, &scores.labels, None).unwrap();
+    // On its own training images the model separates the classes well.
+    assert!(m.roc_auc > 0.8, "{m:?}");
+}
