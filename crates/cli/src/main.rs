@@ -39,6 +39,9 @@ enum Command {
     /// Patch-level metrics of a model on a dataset (balanced accuracy as in
     /// Sec. 6.1, precision/recall, ROC AUC, orientation within 30 degrees), per class.
     Eval(train_cmd::EvalArgs),
+    /// Find grasp points in images: writes each image's probability heat map
+    /// with the best candidates marked, and prints the candidates as JSON.
+    Detect(train_cmd::DetectArgs),
     /// Start Debian's lcm-spy with the stair message types on its classpath.
     Spy(spy::SpyArgs),
     /// Benchmarks that print figures (medians, ratios against a baseline run
@@ -136,6 +139,7 @@ fn main() -> Result<()> {
         Command::Synth(args) => synth_cmd::run(&args),
         Command::Train(args) => train_cmd::train(&args),
         Command::Eval(args) => train_cmd::eval(&args),
+        Command::Detect(args) => train_cmd::detect(&args),
         Command::Netns { command } => netns::exec_isolated(&command),
     }
 }

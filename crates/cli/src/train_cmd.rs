@@ -201,3 +201,64 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     );
     print_metrics(&scores)
 }
+
+#[derive(clap::Args)]
+pub struct DetectArgs {
+    #[arg(long, default_value = "config/models/default.json")]
+    model: PathBuf,
+    /// RGB images (PNG or JPEG).
+    #[arg(required = true)]
+    images: Vec<PathBuf>,
+    /// Where to write NAME.heat.png for each image.
+    #[arg(long, default_value = ".")]
+    out: PathBuf,
+    /// Use this object class's model if the model file has one (Sec. 6.4).
+    #[arg(long)]
+    class: Option<String>,
+    /// Candidates are the patches above this probability (footnote 7).
+    #[arg(long, default_value_t = 0.1)]
+    threshold: f64,
+}
+
+pub fn detect(args: &DetectArgs) -> Result<()> {
+    let mut ex = extractor();
+    let models = learn::ModelSet::load(&args.model, &detector::model_layout(&ex))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    for path in &args.images {
+        let img = image::open(path)
+            .with_context(|| format!("reading image {}", path.display()))?
+            .to_rgb8();
+        let d = detector::detect(
+            &mut ex,
+            &models,
+            args.class.as_deref(),
+            &img,
+            args.threshold,
+        )
+        .with_context(|| format!("detecting in {}", path.display()))?;
+        let stem = path
+            .file_stem()
+            .map_or("image".into(), |s| s.to_string_lossy().into_owned());
+        let heat = args.out.join(format!("{stem}.heat.png"));
+        detector::heat_map(&img, &d, 5)
+            .save(&heat)
+            .with_context(|| format!("writing {}", heat.display()))?;
+        let candidates: Vec<_> = d
+            .candidates
+            .iter()
+            .map(|c| serde_json::json!({"u": c.u, "v": c.v, "probability": c.probability, "wrist_angle": c.wrist_angle}))
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({
+                "image": path.display().to_string(),
+                "heat_map": heat.display().to_string(),
+                "model": format!("{:?}", d.model),
+                "grid": [d.grid.rows, d.grid.cols],
+                "candidates": candidates,
+            })
+        );
+    }
+    Ok(())
+}

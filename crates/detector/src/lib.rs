@@ -300,3 +300,94 @@ pub fn metrics(
         },
     })
 }
+
+/// One 2-D grasp candidate: a patch centre whose Eq. 1 probability passes
+/// the threshold.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    pub u: f64,
+    pub v: f64,
+    pub probability: f64,
+    /// The Appendix's predicted wrist angle, radians, modulo pi.
+    pub wrist_angle: f64,
+}
+
+/// The detector's result for one image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    pub grid: PatchGrid,
+    /// P(z = 1) per patch after Eq. 2 and the Eq. 1 smoothing, row-major.
+    pub map: Vec<f64>,
+    /// Patches above the threshold, best first.
+    pub candidates: Vec<Candidate>,
+    /// Which model was used (general, or the requested class's).
+    pub model: learn::ModelChoice,
+}
+
+/// Runs the detector on one RGB image: features, Eq. 2, Eq. 1, candidates
+/// above `threshold` (footnote 7's 0.1 for the locator).
+pub fn detect(
+    extractor: &mut FeatureExtractor,
+    models: &ModelSet,
+    class: Option<&str>,
+    image: &image::RgbImage,
+    threshold: f64,
+) -> Result<Detection, DetectError> {
+    let f = extractor
+        .extract(image)
+        .map_err(|source| DetectError::Features {
+            path: PathBuf::from("<image>"),
+            source,
+        })?;
+    let grid = *f.grid();
+    let x = Features::new(f.data(), grid.len(), f.dim())?;
+    let (map, model) = models.probability_map(class, x, grid.rows as usize, grid.cols as usize)?;
+    let angles = models.select(class).model.predict_angles(x).ok();
+    let mut candidates: Vec<Candidate> = (0..grid.len())
+        .filter(|&i| map[i] > threshold)
+        .map(|i| {
+            let (r, c) = (i as u32 / grid.cols, i as u32 % grid.cols);
+            let (u, v) = grid.centre(r, c);
+            Candidate {
+                u,
+                v,
+                probability: map[i],
+                wrist_angle: angles.as_ref().map_or(0.0, |a| a[i]),
+            }
+        })
+        .collect();
+    candidates.sort_by(|a, b| b.probability.total_cmp(&a.probability));
+    Ok(Detection {
+        grid,
+        map,
+        candidates,
+        model,
+    })
+}
+
+/// The image with the probability map laid over it in red and the best
+/// candidates marked with their wrist angle, for people to look at.
+pub fn heat_map(image: &image::RgbImage, d: &Detection, marked: usize) -> image::RgbImage {
+    let mut out = image.clone();
+    for (x, y, px) in out.enumerate_pixels_mut() {
+        if let Some((r, c)) = d.grid.patch_at(x as f64, y as f64) {
+            let p = d.map[d.grid.index(r, c)] as f32;
+            let [red, green, blue] = px.0;
+            px.0 = [
+                (red as f32 * (1.0 - p) + 255.0 * p) as u8,
+                (green as f32 * (1.0 - 0.7 * p)) as u8,
+                (blue as f32 * (1.0 - 0.7 * p)) as u8,
+            ];
+        }
+    }
+    for c in d.candidates.iter().take(marked) {
+        let (dx, dy) = (c.wrist_angle.cos(), c.wrist_angle.sin());
+        for t in -8..=8 {
+            let (x, y) = (c.u + dx * t as f64, c.v + dy * t as f64);
+            if x >= 0.0 && y >= 0.0 && (x as u32) < out.width() && (y as u32) < out.height() {
+                out.put_pixel(x as u32, y as u32, image::Rgb([0, 255, 0]));
+            }
+        }
+    }
+    out
+}

@@ -91,4 +91,22 @@ fn a_model_trained_on_a_tiny_dataset_scores_every_patch() {
     let m = detector::metrics(&scores.probability, &scores.labels, None).unwrap();
     // On its own training images the model separates the classes well.
     assert!(m.roc_auc > 0.8, "{m:?}");
+
+    // Detection on one image: a map over the grid, candidates best first.
+    let img = image::open(dir.path().join(&manifest.images[0].image))
+        .unwrap()
+        .to_rgb8();
+    let mut ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).unwrap();
+    let d = detector::detect(&mut ex, &models, None, &img, 0.1).unwrap();
+    assert_eq!(d.map.len(), 9 * 7);
+    assert!(d
+        .candidates
+        .windows(2)
+        .all(|w| w[0].probability >= w[1].probability));
+    assert!(d
+        .candidates
+        .iter()
+        .all(|c| c.probability > 0.1 && c.u < 96.0 && c.v < 72.0));
+    let heat = detector::heat_map(&img, &d, 3);
+    assert_eq!(heat.dimensions(), img.dimensions());
 }
