@@ -24,6 +24,13 @@ pub struct TrainArgs {
     /// Fraction of the images held out for the metrics printed at the end.
     #[arg(long, default_value_t = 0.1)]
     holdout: f64,
+    /// L2 penalty on the (standardised) weights.
+    #[arg(long, default_value_t = 1.0)]
+    l2: f64,
+    /// Negatives drawn per positive from each image before the fit, which
+    /// then balances them 1:1 (more gives the fit more varied negatives).
+    #[arg(long, default_value_t = 3)]
+    negatives_per_image: usize,
 }
 
 #[derive(clap::Args)]
@@ -147,6 +154,10 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     };
     let cfg = learn::TrainConfig {
         params: learn::TrainingParams {
+            logistic: learn::LogisticConfig {
+                l2: args.l2,
+                ..Default::default()
+            },
             seed: args.seed,
             class_filter: (!args.classes.is_empty()).then(|| args.classes.clone()),
             per_class: args.per_class,
