@@ -2,6 +2,7 @@
 
 mod bench;
 mod bus;
+mod eval_locate;
 mod log_dump;
 mod netns;
 mod spy;
@@ -36,6 +37,10 @@ enum Command {
     /// Fit the grasp-point model (Eq. 2 and the Appendix's orientation) on a
     /// `stair synth` dataset; prints held-out metrics at the end.
     Train(train_cmd::TrainArgs),
+    /// The 3-D grasp point end to end on rendered multi-view scenes of the
+    /// training classes (Sec. 3.4-3.5): detector on every view, the counting
+    /// algorithm, error of the best point against the labels, per class.
+    EvalLocate(eval_locate::EvalLocateArgs),
     /// Patch-level metrics of a model on a dataset (balanced accuracy as in
     /// Sec. 6.1, precision/recall, ROC AUC, orientation within 30 degrees), per class.
     Eval(train_cmd::EvalArgs),
@@ -139,6 +144,7 @@ fn main() -> Result<()> {
         Command::Synth(args) => synth_cmd::run(&args),
         Command::Train(args) => train_cmd::train(&args),
         Command::Eval(args) => train_cmd::eval(&args),
+        Command::EvalLocate(args) => eval_locate::run(&args),
         Command::Detect(args) => train_cmd::detect(&args),
         Command::Netns { command } => netns::exec_isolated(&command),
     }

@@ -1,0 +1,172 @@
+//! `stair eval-locate`: the paper's synthetic 3-D error (Sec. 6.1 reports
+//! 0.81 cm) on rendered scenes: every view through the detector, all views
+//! through the counting algorithm, the best point against the grasp labels.
+
+use anyhow::{Context, Result};
+use nalgebra::{Point3, Rotation3, Vector3};
+use objects::scene::{labelled_scene, SceneOptions};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct EvalLocateArgs {
+    /// Number of scenes.
+    #[arg(long, default_value_t = 20)]
+    scenes: usize,
+    #[arg(long, default_value = "config/models/default.json")]
+    model: PathBuf,
+    /// Views per scene, spread around the object.
+    #[arg(long, default_value_t = 2)]
+    views: usize,
+    /// Azimuth between neighbouring views, degrees.
+    #[arg(long, default_value_t = 30.0)]
+    spread_deg: f64,
+    #[arg(long, default_value_t = 100)]
+    seed: u64,
+    /// Use the labels' true projections as the candidates instead of the
+    /// detector's: separates the locator's error from the detector's.
+    #[arg(long)]
+    oracle: bool,
+}
+
+/// Distance from `p` to the segment [a, b].
+fn to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+    let ab = b - a;
+    let t = if ab.norm_squared() > 0.0 {
+        ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
+}
+
+pub fn run(args: &EvalLocateArgs) -> Result<()> {
+    let mut ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).expect("valid patch");
+    let models = learn::ModelSet::load(&args.model, &detector::model_layout(&ex))?;
+    let classes: Vec<objects::ObjectClass> = objects::ObjectClass::ALL
+        .iter()
+        .copied()
+        .filter(|c| c.is_training())
+        .collect();
+    let opts = SceneOptions::default();
+    let mut errors: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let mut failures: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for k in 0..args.scenes {
+        let seed = synth::image_seed(args.seed, k);
+        let ls = labelled_scene(seed, &classes, &opts).context("building a scene")?;
+        let class = ls
+            .model
+            .class
+            .map_or("user".to_string(), |c| c.name().to_string());
+        let target = Point3::from(ls.object_pose.translation.vector);
+        let eye0 = ls.camera.centre();
+        let mut views = Vec::new();
+        for v in 0..args.views {
+            let az = (v as f64 - (args.views as f64 - 1.0) / 2.0) * args.spread_deg.to_radians();
+            let eye = target + Rotation3::from_axis_angle(&Vector3::z_axis(), az) * (eye0 - target);
+            let cam =
+                camera::PinholeCamera::look_at(*ls.camera.intrinsics(), eye, target, Vector3::z())?;
+            let rendered = render::render(
+                &ls.scene,
+                &cam,
+                &render::RenderOptions {
+                    seed: seed ^ v as u64,
+                    ..Default::default()
+                },
+            )?;
+            let candidates = if args.oracle {
+                ls.grasps
+                    .iter()
+                    .filter_map(|g| cam.project(&nalgebra::center(&g.a, &g.b)))
+                    .map(|px| locate::Candidate {
+                        u: px.x,
+                        v: px.y,
+                        probability: 0.9,
+                        wrist_angle: 0.0,
+                        depth: None,
+                    })
+                    .collect()
+            } else {
+                let d = detector::detect(&mut ex, &models, None, &rendered.rgb, 0.1)?;
+                d.candidates
+                    .iter()
+                    .map(|c| locate::Candidate {
+                        u: c.u,
+                        v: c.v,
+                        probability: c.probability,
+                        wrist_angle: c.wrist_angle,
+                        depth: None,
+                    })
+                    .collect()
+            };
+            views.push(locate::View {
+                name: format!("scene{k}/view{v}"),
+                camera: cam,
+                candidates,
+                background: 0.02,
+            });
+        }
+        // A workspace around the object, standing in for the arm's reach.
+        let cfg = locate::LocatorConfig {
+            grid: locate::GridSpec {
+                min: [target.x - 0.15, target.y - 0.15, opts.table_height],
+                max: [target.x + 0.15, target.y + 0.15, opts.table_height + 0.25],
+                cell: 0.01,
+            },
+            table_z: Some(opts.table_height),
+            top_k: 1,
+            ..Default::default()
+        };
+        let outcome = locate::Locator::new(cfg).and_then(|mut l| l.locate(&views, None));
+        match outcome {
+            Ok(found) => {
+                let best = found.hypotheses[0].position;
+                let err = ls
+                    .grasps
+                    .iter()
+                    .map(|g| to_segment(&best, &g.a, &g.b))
+                    .fold(f64::INFINITY, f64::min);
+                errors.entry(class).or_default().push(err);
+            }
+            Err(e) => failures.entry(class).or_default().push(e.to_string()),
+        }
+        eprint!("\r{}/{} scenes", k + 1, args.scenes);
+    }
+    eprintln!();
+    println!(
+        "{:<16} {:>7} {:>16} {:>16} {:>9}",
+        "class", "scenes", "mean error (cm)", "median (cm)", "no point"
+    );
+    let names: std::collections::BTreeSet<&String> = errors.keys().chain(failures.keys()).collect();
+    let mut all = Vec::new();
+    for name in names {
+        let mut e = errors.get(name).cloned().unwrap_or_default();
+        let failed = failures.get(name).map_or(0, Vec::len);
+        e.sort_by(f64::total_cmp);
+        all.extend(e.iter().copied());
+        let mean = e.iter().sum::<f64>() / e.len().max(1) as f64;
+        let median = e.get(e.len() / 2).copied().unwrap_or(f64::NAN);
+        println!(
+            "{:<16} {:>7} {:>16.2} {:>16.2} {:>9}",
+            name,
+            e.len() + failed,
+            100.0 * mean,
+            100.0 * median,
+            failed
+        );
+    }
+    all.sort_by(f64::total_cmp);
+    println!(
+        "{:<16} {:>7} {:>16.2} {:>16.2}",
+        "all",
+        all.len(),
+        100.0 * all.iter().sum::<f64>() / all.len().max(1) as f64,
+        100.0 * all.get(all.len() / 2).copied().unwrap_or(f64::NAN)
+    );
+    for (class, why) in &failures {
+        for w in why {
+            println!("no point for a {class}: {w}");
+        }
+    }
+    Ok(())
+}
