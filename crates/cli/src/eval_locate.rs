@@ -18,8 +18,9 @@ pub struct EvalLocateArgs {
     /// Views per scene, spread around the object.
     #[arg(long, default_value_t = 2)]
     views: usize,
-    /// Azimuth between neighbouring views, degrees.
-    #[arg(long, default_value_t = 30.0)]
+    /// Azimuth between neighbouring views, degrees (two wrist-camera views
+    /// 30 degrees apart constrain depth poorly when looking down steeply).
+    #[arg(long, default_value_t = 60.0)]
     spread_deg: f64,
     #[arg(long, default_value_t = 100)]
     seed: u64,

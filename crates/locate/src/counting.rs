@@ -241,9 +241,8 @@ fn ceil_f(x: f64) -> f64 {
     }
 }
 
-/// An upper bound on a view's term from its field, by table: the term falls
-/// with K, so evaluating it at the smallest K any cell has bounds it; the
-/// table holds that at bin edges of ln P, read at the upper edge.
+/// An upper bound on a view's term from its field, by table: the term rises
+/// with ln P, so the table holds it at bin edges of ln P, read at the upper edge.
 struct TermBound {
     lo: f64,
     step: f64,
@@ -396,7 +395,7 @@ pub(crate) fn locate(
         }
         let mut cells: Vec<ScoredCell> = best
             .into_iter()
-            .map(|std::cmp::Reverse(Ranked(_, j))| exact(grid, views, scratch, j as usize))
+            .map(|std::cmp::Reverse(Ranked(_, j))| exact(views, scratch, j as usize))
             .collect();
         let (hypotheses, rejected) = select(cfg, grid, views, &mut cells, images);
         let complete = best_outside == f64::NEG_INFINITY;
@@ -430,11 +429,10 @@ impl Ord for Ranked {
 }
 
 /// Eq. 9 for one cell, summed in view order exactly as the reference does.
-fn exact(grid: &Grid, views: &[PreparedView], scratch: &Scratch, j: usize) -> ScoredCell {
-    let p = grid.centre(j);
+fn exact(views: &[PreparedView], scratch: &Scratch, j: usize) -> ScoredCell {
     let mut sum = 0.0;
     for (i, v) in views.iter().enumerate() {
-        sum += v.term(&scratch.field(i, j), v.cells_on_ray(grid, &p));
+        sum += v.term(&scratch.field(i, j), v.cells_on_ray());
     }
     ScoredCell {
         cell: j,

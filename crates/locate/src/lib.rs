@@ -251,7 +251,7 @@ pub(crate) fn prepare(
                 position: [c.x, c.y, c.z],
             });
         }
-        prepared.push(PreparedView::new(v, cfg));
+        prepared.push(PreparedView::new(v, cfg, grid));
     }
     let mono = prepared.iter().filter(|p| !p.rays.is_empty()).count();
     let stereo = prepared

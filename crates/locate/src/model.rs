@@ -113,6 +113,7 @@ pub struct PreparedView {
     centre: Point3<f64>,
     pub rays: Vec<Ray>,
     background: f64,
+    k_cells: f64,
     inv_two_sigma2: f64,
     inv_two_sigma_w2: f64,
     max_px2: f64,
@@ -120,7 +121,7 @@ pub struct PreparedView {
 }
 
 impl PreparedView {
-    pub fn new(view: &View, cfg: &LocatorConfig) -> Self {
+    pub fn new(view: &View, cfg: &LocatorConfig, grid: &Grid) -> Self {
         let rays: Vec<Ray> = view
             .candidates
             .iter()
@@ -145,6 +146,11 @@ impl PreparedView {
             camera: view.camera,
             rays,
             background: view.background,
+            k_cells: grid.cells_on_ray(
+                &view
+                    .camera
+                    .ray_through(&nalgebra::center(&grid.min(), &grid.max())),
+            ),
             inv_two_sigma2: 1.0 / (2.0 * sigma * sigma),
             inv_two_sigma_w2: 1.0 / (2.0 * sigma_w * sigma_w),
             max_px2: (3.0 * sigma) * (3.0 * sigma),
@@ -215,10 +221,14 @@ impl PreparedView {
         eq4.max(f.ln_stereo)
     }
 
-    /// K of Eq. 4 for the cell centred at `p`.
+    /// K of Eq. 4: one value per view, the cells on the ray from the camera
+    /// through the grid's centre. Per-ray K would vary only with where the
+    /// grid's boundary cuts each ray, which says nothing about grasps but
+    /// pulls the maximum of Eq. 9 towards the grid's edges (seen on rendered
+    /// scenes: the best cell slid along the rays' crossing to the floor).
     #[inline]
-    pub fn cells_on_ray(&self, grid: &Grid, p: &Point3<f64>) -> f64 {
-        grid.cells_on_ray(&self.camera.ray_through(p))
+    pub fn cells_on_ray(&self) -> f64 {
+        self.k_cells
     }
 }
 

@@ -24,7 +24,7 @@ pub fn score_all(cfg: &LocatorConfig, grid: &Grid, views: &[PreparedView]) -> Ve
             if f.reached {
                 mask |= 1 << i;
             }
-            sum += v.term(&f, v.cells_on_ray(grid, &p));
+            sum += v.term(&f, v.cells_on_ray());
         }
         if mask != 0 {
             out.push(ScoredCell {
