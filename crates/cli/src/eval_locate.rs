@@ -88,17 +88,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
                     })
                     .collect()
             } else {
-                let d = detector::detect(&mut ex, &models, None, &rendered.rgb, 0.1)?;
-                d.candidates
-                    .iter()
-                    .map(|c| locate::Candidate {
-                        u: c.u,
-                        v: c.v,
-                        probability: c.probability,
-                        wrist_angle: c.wrist_angle,
-                        depth: None,
-                    })
-                    .collect()
+                detector::detect(&mut ex, &models, None, &rendered.rgb, 0.1)?.candidates
             };
             views.push(locate::View {
                 name: format!("scene{k}/view{v}"),

@@ -301,16 +301,9 @@ pub fn metrics(
     })
 }
 
-/// One 2-D grasp candidate: a patch centre whose Eq. 1 probability passes
-/// the threshold.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Candidate {
-    pub u: f64,
-    pub v: f64,
-    pub probability: f64,
-    /// The Appendix's predicted wrist angle, radians, modulo pi.
-    pub wrist_angle: f64,
-}
+/// A 2-D grasp candidate: the locator's input type (patch centre, Eq. 1
+/// probability, wrist angle; no stereo depth from a monocular image).
+pub use locate::Candidate;
 
 /// The detector's result for one image.
 #[derive(Debug, Clone, PartialEq)]
@@ -353,6 +346,7 @@ pub fn detect(
                 v,
                 probability: map[i],
                 wrist_angle: angles.as_ref().map_or(0.0, |a| a[i]),
+                depth: None,
             }
         })
         .collect();
