@@ -113,19 +113,10 @@ unsafe extern "C" fn trampoline<I: Send + 'static>(
         if rbuf.is_null() || channel.is_null() {
             return false;
         }
-        // SAFETY: liblcm passes a receive buffer valid for this call.
-        let rbuf = unsafe { &*rbuf };
-        let data: &[u8] = if rbuf.data.is_null() || rbuf.data_size == 0 {
-            &[]
-        } else {
-            // SAFETY: liblcm guarantees `data` holds `data_size` readable
-            // bytes for the duration of the call; we copy before returning.
-            unsafe { std::slice::from_raw_parts(rbuf.data.cast::<u8>(), rbuf.data_size as usize) }
-        };
-        // SAFETY: liblcm passes the NUL-terminated channel name, valid for
-        // the duration of the call.
-        let channel = unsafe { CStr::from_ptr(channel) }.to_string_lossy();
-        let item = (sink.convert)(&channel, rbuf.recv_utime, data);
+        // SAFETY: both pointers come from liblcm for this call; the
+        // bytes are copied (converted) before returning.
+        let (channel, recv_utime, data) = unsafe { received(rbuf, channel) };
+        let item = (sink.convert)(&channel, recv_utime, data);
         sink.queue.push(item);
         true
     }));
@@ -140,6 +131,29 @@ unsafe extern "C" fn trampoline<I: Send + 'static>(
             std::mem::forget(payload);
         }
     }
+}
+
+/// The channel, receive time and bytes of a message liblcm hands a handler.
+///
+/// # Safety
+/// `rbuf` and `channel` must be the non-null pointers liblcm passed to the
+/// handler now running; the results must not outlive that call.
+unsafe fn received<'a>(
+    rbuf: *const ffi::lcm_recv_buf_t,
+    channel: *const c_char,
+) -> (std::borrow::Cow<'a, str>, i64, &'a [u8]) {
+    // SAFETY: per the contract, a receive buffer valid for this call.
+    let rbuf = unsafe { &*rbuf };
+    let data: &[u8] = if rbuf.data.is_null() || rbuf.data_size == 0 {
+        &[]
+    } else {
+        // SAFETY: liblcm guarantees `data` holds `data_size` readable bytes
+        // for the duration of the call.
+        unsafe { std::slice::from_raw_parts(rbuf.data.cast::<u8>(), rbuf.data_size as usize) }
+    };
+    // SAFETY: liblcm passes the NUL-terminated channel name, valid for the call.
+    let channel = unsafe { CStr::from_ptr(channel) }.to_string_lossy();
+    (channel, rbuf.recv_utime, data)
 }
 
 /// Frees a `Sink<I>` allocated by `subscribe_core`.
@@ -439,20 +453,12 @@ unsafe extern "C" fn callback_trampoline(
     // SAFETY: `user` is the `CallbackSink` registered with this trampoline;
     // it is freed only after unsubscription while no lcm_handle runs.
     let sink = unsafe { &*user.cast::<CallbackSink>() };
-    // SAFETY: liblcm passes a receive buffer valid for this call.
-    let rbuf = unsafe { &*rbuf };
-    let data: &[u8] = if rbuf.data.is_null() || rbuf.data_size == 0 {
-        &[]
-    } else {
-        // SAFETY: `data` holds `data_size` bytes for the duration of the
-        // call, and the slice is only lent to the callback within it.
-        unsafe { std::slice::from_raw_parts(rbuf.data.cast::<u8>(), rbuf.data_size as usize) }
-    };
-    // SAFETY: liblcm passes the NUL-terminated channel name, valid for the call.
-    let channel = unsafe { CStr::from_ptr(channel) }.to_string_lossy();
+    // SAFETY: both pointers come from liblcm for this call, and the slice is
+    // only lent to the callback within it.
+    let (channel, recv_utime, data) = unsafe { received(rbuf, channel) };
     let outcome = panic::catch_unwind(AssertUnwindSafe(|| {
         let mut callback = lock(&sink.callback);
-        (callback)(&channel, rbuf.recv_utime, data);
+        (callback)(&channel, recv_utime, data);
     }));
     if let Err(payload) = outcome {
         sink.panicked.fetch_add(1, Ordering::Relaxed);
