@@ -15,6 +15,10 @@ packages=(
   util-linux iproute2
   # lcm-spy smoke test without a display
   xvfb xauth
+  # the cxx bridge (ompl_bridge/): OMPL's PRM and Orocos KDL's kinematics, Eigen headers
+  libompl-dev liborocos-kdl-dev libeigen3-dev
+  # the C FFI: C/C++ interop programs, CMake package check, memory checking
+  cmake valgrind
 )
 
 missing=()
