@@ -1,0 +1,348 @@
+//! Robot models for STAIR 1 (Katana 5-dof) and STAIR 2 (Barrett WAM 7-dof),
+//! read from `config/*.toml`: forward kinematics from the DH rows, the
+//! geometric Jacobian, link capsules and camera poses at a configuration,
+//! and joint-limit checks. Pure Rust, so the simulator and the planner share
+//! one model; the KDL chain of `ompl_bridge` is cross-checked against it.
+
+pub mod config;
+
+use nalgebra::{Isometry3, Matrix6xX, Point3, Translation3, UnitQuaternion, Vector3};
+use thiserror::Error;
+
+pub use config::{
+    CameraConfig, CameraParent, DhRow, GripperConfig, GripperKind, JointConfig, LinkConfig,
+    RobotConfig,
+};
+
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
+    #[error("{file}: not valid TOML: {message}")]
+    Syntax { file: String, message: String },
+    #[error("{file}: key `{key}`: {message}")]
+    Key {
+        file: String,
+        key: String,
+        message: String,
+    },
+    #[error("{file}: key `{key}`: expected {expected}, found {found}")]
+    Invalid {
+        file: String,
+        key: String,
+        expected: String,
+        found: String,
+    },
+    #[error(
+        "no built-in robot `{name}` (built in: {known}); pass a path to a robot .toml instead"
+    )]
+    UnknownRobot { name: String, known: String },
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum KinematicsError {
+    #[error("{robot}: expected {expected} joint values, got {got}")]
+    WrongJointCount {
+        robot: String,
+        expected: usize,
+        got: usize,
+    },
+    #[error("{robot}: joint {joint} ({name}) is {value}, expected a finite angle")]
+    NotFinite {
+        robot: String,
+        joint: usize,
+        name: String,
+        value: f64,
+    },
+    #[error("{robot}: joint {joint} ({name}) at {value:.4} rad is outside its limits {lower:.4} .. {upper:.4}")]
+    OutsideLimits {
+        robot: String,
+        joint: usize,
+        name: String,
+        value: f64,
+        lower: f64,
+        upper: f64,
+    },
+    #[error("{robot}: no camera named `{name}` (configured: {known})")]
+    UnknownCamera {
+        robot: String,
+        name: String,
+        known: String,
+    },
+    #[error("{robot}: camera `{name}`: {message}")]
+    Camera {
+        robot: String,
+        name: String,
+        message: String,
+    },
+}
+
+/// The DH transform of one row at joint angle `q`.
+pub fn dh_transform(row: &DhRow, q: f64) -> Isometry3<f64> {
+    let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q + row.theta_offset);
+    let rx = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), row.alpha);
+    // Rz(θ) Tz(d) Tx(a) Rx(α): the translation is (a cos θ, a sin θ, d) in
+    // the previous frame, the rotation Rz(θ) Rx(α).
+    let t = rz * Vector3::new(row.a, 0.0, 0.0) + Vector3::new(0.0, 0.0, row.d);
+    Isometry3::from_parts(Translation3::from(t), rz * rx)
+}
+
+/// Roll-pitch-yaw (rotations about fixed x, then y, then z) to a rotation.
+pub fn rpy(r: &[f64; 3]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(r[0], r[1], r[2])
+}
+
+/// A robot model: the configuration plus the fixed transforms derived from it.
+#[derive(Debug, Clone)]
+pub struct Robot {
+    config: RobotConfig,
+    chain_base: Isometry3<f64>,
+    tool: Isometry3<f64>,
+}
+
+/// A link capsule placed in the base frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlacedCapsule {
+    pub link: usize,
+    pub a: Point3<f64>,
+    pub b: Point3<f64>,
+    pub radius: f64,
+}
+
+impl Robot {
+    pub fn new(config: RobotConfig) -> Self {
+        let b = config.chain.base_xyz;
+        let chain_base = Isometry3::translation(b[0], b[1], b[2]);
+        let t = config.tool.xyz;
+        let tool =
+            Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), rpy(&config.tool.rpy));
+        Self {
+            config,
+            chain_base,
+            tool,
+        }
+    }
+
+    /// A built-in robot ("stair1", "stair2") or a robot file.
+    pub fn load(name_or_path: &str) -> Result<Self, ConfigError> {
+        RobotConfig::load_named_or_path(name_or_path).map(Self::new)
+    }
+
+    pub fn config(&self) -> &RobotConfig {
+        &self.config
+    }
+
+    pub fn name(&self) -> &str {
+        &self.config.name
+    }
+
+    /// Number of arm joints (the gripper is separate).
+    pub fn dof(&self) -> usize {
+        self.config.joints.len()
+    }
+
+    pub fn joint_names(&self) -> Vec<String> {
+        self.config.joints.iter().map(|j| j.name.clone()).collect()
+    }
+
+    pub fn lower_limits(&self) -> Vec<f64> {
+        self.config.joints.iter().map(|j| j.lower).collect()
+    }
+
+    pub fn upper_limits(&self) -> Vec<f64> {
+        self.config.joints.iter().map(|j| j.upper).collect()
+    }
+
+    /// The transform from the base frame to the first DH frame.
+    pub fn chain_base(&self) -> &Isometry3<f64> {
+        &self.chain_base
+    }
+
+    /// The transform from the last DH frame to the grasp centre.
+    pub fn tool_offset(&self) -> &Isometry3<f64> {
+        &self.tool
+    }
+
+    /// Checks the length and finiteness of `q` (not the limits).
+    pub fn check_shape(&self, q: &[f64]) -> Result<(), KinematicsError> {
+        if q.len() != self.dof() {
+            return Err(KinematicsError::WrongJointCount {
+                robot: self.config.name.clone(),
+                expected: self.dof(),
+                got: q.len(),
+            });
+        }
+        for (i, (&v, j)) in q.iter().zip(&self.config.joints).enumerate() {
+            if !v.is_finite() {
+                return Err(KinematicsError::NotFinite {
+                    robot: self.config.name.clone(),
+                    joint: i,
+                    name: j.name.clone(),
+                    value: v,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks `q` against shape and position limits; the first offending
+    /// joint is named.
+    pub fn check_limits(&self, q: &[f64]) -> Result<(), KinematicsError> {
+        self.check_shape(q)?;
+        for (i, (&v, j)) in q.iter().zip(&self.config.joints).enumerate() {
+            if v < j.lower || v > j.upper {
+                return Err(KinematicsError::OutsideLimits {
+                    robot: self.config.name.clone(),
+                    joint: i,
+                    name: j.name.clone(),
+                    value: v,
+                    lower: j.lower,
+                    upper: j.upper,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// All frames in the base frame: index 0 is the base frame itself,
+    /// index i (1..=dof) the frame after DH row i.
+    pub fn frames(&self, q: &[f64]) -> Result<Vec<Isometry3<f64>>, KinematicsError> {
+        self.check_shape(q)?;
+        let mut frames = Vec::with_capacity(self.dof() + 1);
+        frames.push(Isometry3::identity());
+        let mut t = self.chain_base;
+        for (row, &qi) in self.config.joints.iter().map(|j| &j.dh).zip(q) {
+            t *= dh_transform(row, qi);
+            frames.push(t);
+        }
+        Ok(frames)
+    }
+
+    /// The last DH frame (flange) in the base frame.
+    pub fn flange_pose(&self, q: &[f64]) -> Result<Isometry3<f64>, KinematicsError> {
+        Ok(*self.frames(q)?.last().expect("frames has dof + 1 entries"))
+    }
+
+    /// The grasp centre's frame (z = approach, fingers close along the
+    /// gripper's closing axis) in the base frame.
+    pub fn tool_pose(&self, q: &[f64]) -> Result<Isometry3<f64>, KinematicsError> {
+        Ok(self.flange_pose(q)? * self.tool)
+    }
+
+    /// The geometric Jacobian of the tool point: rows 0..3 linear velocity,
+    /// 3..6 angular velocity, both in the base frame.
+    pub fn jacobian(&self, q: &[f64]) -> Result<Matrix6xX<f64>, KinematicsError> {
+        let frames = self.frames(q)?;
+        let tip = (frames[self.dof()] * self.tool).translation.vector;
+        let mut j = Matrix6xX::zeros(self.dof());
+        // Joint i turns about the z axis of the frame before row i, which is
+        // frames[i] for i >= 1 and the chain base for i = 0.
+        for i in 0..self.dof() {
+            let before = if i == 0 { self.chain_base } else { frames[i] };
+            let z = before.rotation * Vector3::z();
+            let p = before.translation.vector;
+            let lin = z.cross(&(tip - p));
+            j.fixed_view_mut::<3, 1>(0, i).copy_from(&lin);
+            j.fixed_view_mut::<3, 1>(3, i).copy_from(&z);
+        }
+        Ok(j)
+    }
+
+    /// The link capsules at `q`, in the base frame.
+    pub fn link_capsules(&self, q: &[f64]) -> Result<Vec<PlacedCapsule>, KinematicsError> {
+        let frames = self.frames(q)?;
+        Ok(self
+            .config
+            .links
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                let f = &frames[l.frame];
+                PlacedCapsule {
+                    link: i,
+                    a: f * Point3::from(l.from),
+                    b: f * Point3::from(l.to),
+                    radius: l.radius,
+                }
+            })
+            .collect())
+    }
+
+    /// The named camera at configuration `q` (q only matters for cameras on
+    /// the hand).
+    pub fn camera(&self, name: &str, q: &[f64]) -> Result<camera::PinholeCamera, KinematicsError> {
+        let c = self
+            .config
+            .cameras
+            .iter()
+            .find(|c| c.name == name)
+            .ok_or_else(|| KinematicsError::UnknownCamera {
+                robot: self.config.name.clone(),
+                name: name.to_string(),
+                known: self
+                    .config
+                    .cameras
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+        let parent = match c.parent {
+            CameraParent::Base => Isometry3::identity(),
+            CameraParent::Tool => self.tool_pose(q)?,
+        };
+        let mount = camera_mount(c).map_err(|message| KinematicsError::Camera {
+            robot: self.config.name.clone(),
+            name: name.to_string(),
+            message,
+        })?;
+        let intrinsics =
+            camera::Intrinsics::from_fov(c.width, c.height, c.horizontal_fov_deg.to_radians());
+        camera::PinholeCamera::new(intrinsics, parent * mount).map_err(|e| {
+            KinematicsError::Camera {
+                robot: self.config.name.clone(),
+                name: name.to_string(),
+                message: e.to_string(),
+            }
+        })
+    }
+}
+
+/// The camera's pose in its parent frame, from the config's look-at mount.
+pub fn camera_mount(c: &CameraConfig) -> Result<Isometry3<f64>, String> {
+    let intrinsics =
+        camera::Intrinsics::from_fov(c.width, c.height, c.horizontal_fov_deg.to_radians());
+    camera::PinholeCamera::look_at(
+        intrinsics,
+        Point3::from(c.position),
+        Point3::from(c.look_at),
+        Vector3::from(c.up),
+    )
+    .map(|cam| *cam.pose())
+    .map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dh_transform_matches_the_product_of_elementary_transforms() {
+        let row = DhRow {
+            a: 0.3,
+            alpha: 0.7,
+            d: -0.2,
+            theta_offset: 0.1,
+        };
+        let q = 0.9;
+        let expected = Isometry3::rotation(Vector3::z() * (q + row.theta_offset))
+            * Isometry3::translation(0.0, 0.0, row.d)
+            * Isometry3::translation(row.a, 0.0, 0.0)
+            * Isometry3::rotation(Vector3::x() * row.alpha);
+        let got = dh_transform(&row, q);
+        assert!((got.to_homogeneous() - expected.to_homogeneous()).norm() < 1e-14);
+    }
+}
