@@ -240,8 +240,8 @@ impl Robot {
         let mut j = Matrix6xX::zeros(self.dof());
         // Joint i turns about the z axis of the frame before row i, which is
         // frames[i] for i >= 1 and the chain base for i = 0.
-        for i in 0..self.dof() {
-            let before = if i == 0 { self.chain_base } else { frames[i] };
+        let before_each_joint = std::iter::once(&self.chain_base).chain(&frames[1..self.dof()]);
+        for (i, before) in before_each_joint.enumerate() {
             let z = before.rotation * Vector3::z();
             let p = before.translation.vector;
             let lin = z.cross(&(tip - p));
