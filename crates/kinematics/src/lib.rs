@@ -5,6 +5,7 @@
 //! one model; the KDL chain of `ompl_bridge` is cross-checked against it.
 
 pub mod config;
+pub mod ik;
 
 use nalgebra::{Isometry3, Matrix6xX, Point3, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
@@ -13,6 +14,7 @@ pub use config::{
     CameraConfig, CameraParent, DhRow, GripperConfig, GripperKind, JointConfig, LinkConfig,
     RobotConfig,
 };
+pub use ik::{GraspTarget, IkError, IkOptions, IkSolution};
 
 #[derive(Debug, Error)]
 pub enum ConfigError {
