@@ -348,3 +348,78 @@ mod tests {
         assert!((got.to_homogeneous() - expected.to_homogeneous()).norm() < 1e-14);
     }
 }
+
+/// A box of the hand in the tool frame: a finger or the palm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandBox {
+    /// Centre and orientation in the tool frame.
+    pub pose: Isometry3<f64>,
+    pub half_extents: Vector3<f64>,
+    /// Fingers may touch the object being grasped; the palm may not.
+    pub is_finger: bool,
+}
+
+impl Robot {
+    /// The hand's boxes at a finger opening (inner faces `opening` apart,
+    /// clamped to the gripper's range), in the tool frame. Fingers extend
+    /// from the grasp centre back to the palm and a little beyond it, so
+    /// that the grasp centre sits between the finger pads.
+    pub fn hand_boxes(&self, opening: f64) -> Vec<HandBox> {
+        let g = &self.config.gripper;
+        let opening = opening.clamp(g.min_opening, g.max_opening);
+        let c = Vector3::from(g.closing_axis).normalize();
+        let lateral = Vector3::z().cross(&c);
+        // Rotation taking box axes (x = closing, y = lateral, z = approach).
+        let rot = UnitQuaternion::from_matrix(&nalgebra::Matrix3::from_columns(&[
+            c,
+            lateral,
+            Vector3::z(),
+        ]));
+        let half = Vector3::new(
+            g.finger_thickness / 2.0,
+            g.finger_width / 2.0,
+            g.finger_length / 2.0,
+        );
+        // Finger centre: a quarter of the length past the grasp centre is
+        // pad, three quarters lie behind it towards the palm.
+        let along = -g.finger_length / 4.0;
+        let side = opening / 2.0 + g.finger_thickness / 2.0;
+        let finger = |offset: Vector3<f64>| HandBox {
+            pose: Isometry3::from_parts(Translation3::from(offset), rot),
+            half_extents: half,
+            is_finger: true,
+        };
+        let mut boxes = Vec::new();
+        match g.kind {
+            GripperKind::ParallelPlate => {
+                boxes.push(finger(c * side + Vector3::z() * along));
+                boxes.push(finger(-c * side + Vector3::z() * along));
+            }
+            GripperKind::ThreeFinger => {
+                let spacing = g.finger_spacing.unwrap_or(g.finger_width * 2.0);
+                boxes.push(finger(c * side + Vector3::z() * along));
+                for s in [-0.5, 0.5] {
+                    boxes.push(finger(
+                        -c * side + lateral * (s * spacing) + Vector3::z() * along,
+                    ));
+                }
+            }
+        }
+        // The palm spans the fully open hand behind the fingers.
+        let palm_half = Vector3::new(
+            g.max_opening / 2.0 + g.finger_thickness,
+            g.finger_width
+                .max(g.finger_spacing.unwrap_or(0.0) / 2.0 + g.finger_width / 2.0),
+            0.01,
+        );
+        boxes.push(HandBox {
+            pose: Isometry3::from_parts(
+                Translation3::from(Vector3::z() * (along - half.z - palm_half.z)),
+                rot,
+            ),
+            half_extents: palm_half,
+            is_finger: false,
+        });
+        boxes
+    }
+}

@@ -281,3 +281,38 @@ fn home_poses_are_above_the_table_and_checked() {
         "{msg}"
     );
 }
+
+#[test]
+fn hand_boxes_straddle_the_grasp_centre_at_the_opening() {
+    for (name, fingers) in [("stair1", 2), ("stair2", 3)] {
+        let robot = Robot::load(name).unwrap();
+        let g = robot.config().gripper.clone();
+        let boxes = robot.hand_boxes(0.04);
+        assert_eq!(
+            boxes.iter().filter(|b| b.is_finger).count(),
+            fingers,
+            "{name}"
+        );
+        let closing = Vector3::from(g.closing_axis);
+        for b in boxes.iter().filter(|b| b.is_finger) {
+            // Inner face of each finger is opening/2 from the centre line.
+            let centre = b.pose.translation.vector.dot(&closing).abs();
+            assert!(
+                (centre - b.half_extents.x - 0.02).abs() < 1e-12,
+                "{name}: {centre}"
+            );
+        }
+        // The palm is behind every finger (towards negative approach).
+        let palm = boxes.iter().find(|b| !b.is_finger).unwrap();
+        for b in boxes.iter().filter(|b| b.is_finger) {
+            assert!(
+                palm.pose.translation.z + palm.half_extents.z
+                    <= b.pose.translation.z - b.half_extents.z + 1e-12
+            );
+        }
+        // Openings beyond the range are clamped.
+        let wide = robot.hand_boxes(10.0);
+        let c = wide[0].pose.translation.vector.dot(&closing).abs() - wide[0].half_extents.x;
+        assert!((c - g.max_opening / 2.0).abs() < 1e-12, "{name}: {c}");
+    }
+}
