@@ -1,0 +1,308 @@
+//! The detector node: for every `image_t` on the camera channel, the
+//! detector's candidates as one `grasp_candidates_t`. A malformed image
+//! (sizes that disagree with the data, an unsupported pixel format, a camera
+//! model with NaN) is logged as an error naming the image and what was
+//! wrong, counted, and skipped; the node keeps running.
+
+use lcm::Lcm;
+use lcmtypes::stair::{grasp_candidate_t, grasp_candidates_t, image_t};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectorNodeConfig {
+    /// Channel (regex, as LCM subscribes) of the camera's `image_t`.
+    pub image_channel: String,
+    /// Channel the `grasp_candidates_t` go out on.
+    pub candidates_channel: String,
+    /// Candidates are the patches above this probability (footnote 7: 0.1).
+    pub threshold: f64,
+    /// A class-specific model of the model file (Sec. 6.4), if any.
+    pub object_class: Option<String>,
+    /// Images waiting at most; a detector slower than the camera works on
+    /// the newest ones (the oldest are dropped and counted).
+    pub queue: usize,
+    /// How often the stop flag is looked at while no image arrives.
+    pub poll: Duration,
+    /// Created once subscribed, so that scripts know when to publish.
+    pub ready_file: Option<PathBuf>,
+    /// Return after this many images (for tests and one-shot runs).
+    pub max_images: Option<u64>,
+}
+
+impl Default for DetectorNodeConfig {
+    fn default() -> Self {
+        Self {
+            image_channel: "STAIR1_WRIST_CAMERA".into(),
+            candidates_channel: "GRASP_CANDIDATES".into(),
+            threshold: 0.1,
+            object_class: None,
+            queue: 4,
+            poll: Duration::from_millis(50),
+            ready_file: None,
+            max_images: None,
+        }
+    }
+}
+
+/// Why the node stopped working (per-image problems are [`ImageError`]s,
+/// which do not stop it).
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error("detector node config: {0}")]
+    Config(String),
+    #[error(transparent)]
+    Lcm(#[from] lcm::LcmError),
+    #[error("creating the ready file {path}: {source}")]
+    ReadyFile {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// Why one image produced no candidates message.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageError {
+    #[error("image {camera:?} at utime {utime}: {reason}")]
+    Malformed {
+        camera: String,
+        utime: i64,
+        reason: String,
+    },
+    #[error("image {camera:?} at utime {utime}: camera model: {source}")]
+    Camera {
+        camera: String,
+        utime: i64,
+        source: camera::CameraError,
+    },
+    #[error("image {camera:?} at utime {utime}: {source}")]
+    Detect {
+        camera: String,
+        utime: i64,
+        // Boxed: the detector's error is large and per-image errors are rare.
+        source: Box<detector::DetectError>,
+    },
+}
+
+/// What the node did, returned when it stops.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct DetectorStats {
+    pub images: u64,
+    pub published: u64,
+    /// Images skipped as malformed (each logged).
+    pub rejected: u64,
+    /// Messages on the image channel that did not decode as `image_t`.
+    pub undecodable: u64,
+    /// Images dropped unprocessed because the queue was full.
+    pub dropped: u64,
+}
+
+fn now_utime() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as i64)
+}
+
+/// The image's pixels as RGB, after checking that its fields agree with
+/// each other and with the data.
+fn to_rgb(img: &image_t) -> Result<image::RgbImage, String> {
+    let bpp = match img.pixel_format {
+        image_t::FORMAT_GRAY8 => 1usize,
+        image_t::FORMAT_RGB8 => 3,
+        image_t::FORMAT_DEPTH_F32 => {
+            return Err(
+                "pixel_format is FORMAT_DEPTH_F32; the detector needs a GRAY8 or RGB8 image".into(),
+            )
+        }
+        other => {
+            return Err(format!(
+                "pixel_format is {other}, expected FORMAT_GRAY8 (0) or FORMAT_RGB8 (1)"
+            ))
+        }
+    };
+    let (Ok(w), Ok(h), Ok(stride)) = (
+        usize::try_from(img.width),
+        usize::try_from(img.height),
+        usize::try_from(img.row_stride),
+    ) else {
+        return Err(format!(
+            "width {}, height {}, row_stride {}: expected non-negative sizes",
+            img.width, img.height, img.row_stride
+        ));
+    };
+    if w == 0 || h == 0 {
+        return Err(format!("image is {w}x{h}, expected at least 1x1"));
+    }
+    if stride < w * bpp {
+        return Err(format!(
+            "row_stride is {stride} bytes, expected at least width * {bpp} = {}",
+            w * bpp
+        ));
+    }
+    let needed = stride * (h - 1) + w * bpp;
+    if img.data.len() < needed {
+        return Err(format!(
+            "data has {} bytes, expected at least row_stride * (height - 1) + width * {bpp} = {needed} \
+             for {w}x{h}",
+            img.data.len()
+        ));
+    }
+    let mut rgb = Vec::with_capacity(w * h * 3);
+    for row in img.data.chunks(stride).take(h) {
+        let row = &row[..w * bpp];
+        if bpp == 3 {
+            rgb.extend_from_slice(row);
+        } else {
+            row.iter().for_each(|&g| rgb.extend_from_slice(&[g, g, g]));
+        }
+    }
+    image::RgbImage::from_raw(w as u32, h as u32, rgb)
+        .ok_or_else(|| "pixel buffer does not match the size".to_string())
+}
+
+/// One image through the detector: the message the node publishes for it.
+pub fn detect_image(
+    extractor: &mut vision::FeatureExtractor,
+    models: &learn::ModelSet,
+    cfg: &DetectorNodeConfig,
+    img: &image_t,
+) -> Result<grasp_candidates_t, ImageError> {
+    let (camera, utime) = (img.camera.clone(), img.utime);
+    let rgb = to_rgb(img).map_err(|reason| ImageError::Malformed {
+        camera: camera.clone(),
+        utime,
+        reason,
+    })?;
+    // A result the locator cannot turn into rays is no use downstream.
+    camera::PinholeCamera::from_lcm(&img.camera_model, img.width, img.height).map_err(
+        |source| ImageError::Camera {
+            camera: camera.clone(),
+            utime,
+            source,
+        },
+    )?;
+    let d = detector::detect(
+        extractor,
+        models,
+        cfg.object_class.as_deref(),
+        &rgb,
+        cfg.threshold,
+    )
+    .map_err(|source| ImageError::Detect {
+        camera: camera.clone(),
+        utime,
+        source: Box::new(source),
+    })?;
+    let cols = d.grid.cols as usize;
+    let model = match &d.model {
+        learn::ModelChoice::Class(c) => c.clone(),
+        learn::ModelChoice::General | learn::ModelChoice::Fallback { .. } => "default".into(),
+    };
+    let candidates: Vec<grasp_candidate_t> = d
+        .candidates
+        .iter()
+        .map(|c| grasp_candidate_t {
+            u: c.u,
+            v: c.v,
+            probability: c.probability,
+            wrist_angle: c.wrist_angle,
+            depth: f64::NAN,
+        })
+        .collect();
+    Ok(grasp_candidates_t {
+        utime: now_utime(),
+        image_utime: utime,
+        camera,
+        camera_model: img.camera_model.clone(),
+        image_width: img.width,
+        image_height: img.height,
+        request_id: 0,
+        model,
+        patch_width: d.grid.patch_width as i32,
+        patch_height: d.grid.patch_height as i32,
+        grid_rows: d.grid.rows as i32,
+        grid_cols: d.grid.cols as i32,
+        probability: d
+            .map
+            .chunks(cols.max(1))
+            .map(|r| r.iter().map(|&p| p as f32).collect())
+            .collect(),
+        num_candidates: candidates.len() as i32,
+        candidates,
+    })
+}
+
+/// Runs the detector node until `stop` is set (or `cfg.max_images` images
+/// were handled): subscribes to `cfg.image_channel` on `lcm` and publishes
+/// one `grasp_candidates_t` per good image on `cfg.candidates_channel`.
+pub fn run_detector(
+    lcm: &Lcm,
+    cfg: &DetectorNodeConfig,
+    models: &learn::ModelSet,
+    stop: &AtomicBool,
+) -> Result<DetectorStats, NodeError> {
+    if !(cfg.threshold.is_finite() && (0.0..1.0).contains(&cfg.threshold)) {
+        return Err(NodeError::Config(format!(
+            "threshold is {}, expected a probability in [0, 1)",
+            cfg.threshold
+        )));
+    }
+    let mut extractor = vision::FeatureExtractor::new(detector::DEFAULT_PATCH)
+        .map_err(|e| NodeError::Config(e.to_string()))?;
+    let expected = detector::model_layout(&extractor);
+    if models.layout != expected {
+        return Err(NodeError::Config(format!(
+            "the model's feature layout {:?} is not the detector's {:?}",
+            models.layout, expected
+        )));
+    }
+    let sub = lcm.subscribe::<image_t>(&cfg.image_channel, cfg.queue.max(1))?;
+    if let Some(path) = &cfg.ready_file {
+        std::fs::write(path, b"").map_err(|source| NodeError::ReadyFile {
+            path: path.clone(),
+            source,
+        })?;
+    }
+    tracing::info!(
+        "detector node: {} -> {} on {} (threshold {})",
+        cfg.image_channel,
+        cfg.candidates_channel,
+        lcm.url(),
+        cfg.threshold
+    );
+    let mut stats = DetectorStats::default();
+    while !stop.load(Ordering::Relaxed) && cfg.max_images.is_none_or(|m| stats.images < m) {
+        let Some(item) = sub.recv_timeout(lcm, cfg.poll)? else {
+            continue;
+        };
+        stats.images += 1;
+        let msg = match item {
+            Ok(m) => m,
+            Err(e) => {
+                stats.undecodable += 1;
+                tracing::error!("detector node: skipping a message: {e}");
+                continue;
+            }
+        };
+        match detect_image(&mut extractor, models, cfg, &msg.message) {
+            Ok(out) => {
+                lcm.publish(&cfg.candidates_channel, &out)?;
+                stats.published += 1;
+                tracing::debug!(
+                    "image {:?}@{}: {} candidates",
+                    out.camera,
+                    out.image_utime,
+                    out.num_candidates
+                );
+            }
+            Err(e) => {
+                stats.rejected += 1;
+                tracing::error!("detector node: skipping {e}");
+            }
+        }
+    }
+    stats.dropped = sub.dropped();
+    tracing::info!("detector node stopped: {stats:?}");
+    Ok(stats)
+}

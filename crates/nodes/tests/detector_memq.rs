@@ -1,0 +1,222 @@
+//! The detector node in-process over memq://: what it publishes for good
+//! images equals the detector library's result, bad images are skipped and
+//! counted without stopping it, and the stop flag ends it.
+
+use lcm::Lcm;
+use lcmtypes::stair::{grasp_candidates_t, image_t};
+use nodes::{run_detector, DetectorNodeConfig, DetectorStats};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+const W: i32 = 80;
+const H: i32 = 60;
+
+fn models() -> learn::ModelSet {
+    let ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).unwrap();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/models/default.json");
+    learn::ModelSet::load(path, &detector::model_layout(&ex)).expect("default model")
+}
+
+/// A test picture: gradients with a dark bar, so patches differ.
+fn picture() -> image::RgbImage {
+    image::RgbImage::from_fn(W as u32, H as u32, |x, y| {
+        let bar = (30..45).contains(&x) && (10..50).contains(&y);
+        if bar {
+            image::Rgb([20, 25, 30])
+        } else {
+            image::Rgb([(x * 3) as u8, (y * 4) as u8, ((x + y) * 2) as u8])
+        }
+    })
+}
+
+fn image_msg(rgb: &image::RgbImage, utime: i64, pad: usize) -> image_t {
+    let stride = W as usize * 3 + pad;
+    let mut data = vec![0u8; stride * H as usize];
+    for (y, row) in rgb.as_raw().chunks(W as usize * 3).enumerate() {
+        data[y * stride..y * stride + row.len()].copy_from_slice(row);
+    }
+    let cam = camera::PinholeCamera::look_at(
+        camera::Intrinsics::from_fov(W as u32, H as u32, 1.0),
+        nalgebra::Point3::new(0.4, -0.3, 0.6),
+        nalgebra::Point3::new(0.5, 0.0, 0.0),
+        nalgebra::Vector3::z(),
+    )
+    .unwrap();
+    image_t {
+        utime,
+        camera: "wrist".into(),
+        width: W,
+        height: H,
+        row_stride: stride as i32,
+        pixel_format: image_t::FORMAT_RGB8,
+        camera_model: cam.to_lcm(),
+        num_bytes: data.len() as i32,
+        data,
+    }
+}
+
+fn config(max_images: u64) -> DetectorNodeConfig {
+    DetectorNodeConfig {
+        image_channel: "CAM".into(),
+        candidates_channel: "CANDIDATES".into(),
+        // Every patch is a candidate, so the comparison covers them all.
+        threshold: 0.0,
+        queue: 16,
+        max_images: Some(max_images),
+        ..Default::default()
+    }
+}
+
+/// Runs the node on `images`, returning its stats and what it published.
+fn run(images: &[image_t], cfg: &DetectorNodeConfig) -> (DetectorStats, Vec<grasp_candidates_t>) {
+    let lcm = Lcm::new("memq://").unwrap();
+    let out = lcm
+        .subscribe::<grasp_candidates_t>("CANDIDATES", 64)
+        .unwrap();
+    let models = models();
+    let stop = AtomicBool::new(false);
+    let ready = tempfile::NamedTempFile::new().unwrap().into_temp_path();
+    std::fs::remove_file(&ready).unwrap();
+    let cfg = DetectorNodeConfig {
+        ready_file: Some(ready.to_path_buf()),
+        ..cfg.clone()
+    };
+    let stats = std::thread::scope(|s| {
+        let node = s.spawn(|| run_detector(&lcm, &cfg, &models, &stop));
+        while !ready.exists() {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        for img in images {
+            lcm.publish("CAM", img).unwrap();
+        }
+        node.join().unwrap().expect("node")
+    });
+    let mut published = Vec::new();
+    while let Some(m) = out.recv_timeout(&lcm, Duration::from_millis(200)).unwrap() {
+        published.push(m.expect("decodes").message);
+    }
+    (stats, published)
+}
+
+#[test]
+fn published_candidates_are_the_detector_libraries_with_the_camera_copied() {
+    let rgb = picture();
+    let img = image_msg(&rgb, 1234, 5);
+    let (stats, out) = run(std::slice::from_ref(&img), &config(1));
+    assert_eq!((stats.images, stats.published, stats.rejected), (1, 1, 0));
+    assert_eq!(out.len(), 1);
+    let got = &out[0];
+    let mut ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).unwrap();
+    let want = detector::detect(&mut ex, &models(), None, &rgb, 0.0).unwrap();
+    assert_eq!(got.image_utime, 1234);
+    assert_eq!(got.camera, "wrist");
+    assert_eq!(got.camera_model, img.camera_model);
+    assert_eq!((got.image_width, got.image_height), (W, H));
+    assert_eq!(got.model, "default");
+    assert_eq!(
+        (got.grid_rows as u32, got.grid_cols as u32),
+        (want.grid.rows, want.grid.cols)
+    );
+    assert_eq!(got.patch_width as u32, detector::DEFAULT_PATCH.patch_width);
+    let map: Vec<f32> = got.probability.iter().flatten().copied().collect();
+    let want_map: Vec<f32> = want.map.iter().map(|&p| p as f32).collect();
+    assert_eq!(map, want_map);
+    assert!(!want.candidates.is_empty());
+    assert_eq!(got.candidates.len(), want.candidates.len());
+    for (g, w) in got.candidates.iter().zip(&want.candidates) {
+        assert_eq!(
+            (g.u, g.v, g.probability, g.wrist_angle),
+            (w.u, w.v, w.probability, w.wrist_angle)
+        );
+        assert!(g.depth.is_nan(), "monocular: no depth");
+    }
+}
+
+#[test]
+fn malformed_images_are_skipped_and_counted_and_the_node_goes_on() {
+    let rgb = picture();
+    let good = image_msg(&rgb, 7, 0);
+    let mut short = image_msg(&rgb, 1, 0);
+    short.data.truncate(short.data.len() - 10);
+    short.num_bytes = short.data.len() as i32;
+    let mut narrow = image_msg(&rgb, 2, 0);
+    narrow.row_stride = W * 3 - 1;
+    let mut format = image_msg(&rgb, 3, 0);
+    format.pixel_format = 9;
+    let mut depth = image_msg(&rgb, 4, 0);
+    depth.pixel_format = image_t::FORMAT_DEPTH_F32;
+    let mut nan = image_msg(&rgb, 5, 0);
+    nan.camera_model.pose.position[2] = f64::NAN;
+    let mut tiny = image_msg(&rgb, 6, 0);
+    (tiny.width, tiny.height) = (4, 4);
+    let images = [short, narrow, format, depth, nan, tiny, good];
+    let (stats, out) = run(&images, &config(images.len() as u64));
+    assert_eq!(stats.images, 7);
+    assert_eq!(stats.rejected, 6, "{stats:?}");
+    assert_eq!(stats.published, 1);
+    assert_eq!(out.len(), 1);
+    assert_eq!(
+        out[0].image_utime, 7,
+        "only the good image gives candidates"
+    );
+}
+
+#[test]
+fn a_gray_image_is_detected_as_its_grey_rgb() {
+    let rgb = picture();
+    let grey = image::RgbImage::from_fn(W as u32, H as u32, |x, y| {
+        let g = rgb.get_pixel(x, y).0[1];
+        image::Rgb([g, g, g])
+    });
+    let mut gray_msg = image_msg(&rgb, 1, 0);
+    gray_msg.pixel_format = image_t::FORMAT_GRAY8;
+    gray_msg.row_stride = W + 3;
+    gray_msg.data = (0..H as usize)
+        .flat_map(|y| (0..(W as usize + 3)).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            if x < W as usize {
+                rgb.get_pixel(x as u32, y as u32).0[1]
+            } else {
+                0
+            }
+        })
+        .collect();
+    gray_msg.num_bytes = gray_msg.data.len() as i32;
+    let (_, a) = run(&[gray_msg], &config(1));
+    let (_, b) = run(&[image_msg(&grey, 1, 0)], &config(1));
+    // (depth is NaN in both, and NaN != NaN.)
+    let key = |m: &grasp_candidates_t| -> Vec<[f64; 4]> {
+        m.candidates
+            .iter()
+            .map(|c| [c.u, c.v, c.probability, c.wrist_angle])
+            .collect()
+    };
+    assert_eq!(key(&a[0]), key(&b[0]));
+    assert!(!a[0].candidates.is_empty());
+    assert_eq!(a[0].probability, b[0].probability);
+}
+
+#[test]
+fn the_stop_flag_ends_an_idle_node_and_bad_config_is_refused() {
+    let lcm = Lcm::new("memq://").unwrap();
+    let models = models();
+    let stop = AtomicBool::new(false);
+    let cfg = DetectorNodeConfig {
+        max_images: None,
+        ..config(0)
+    };
+    let stats = std::thread::scope(|s| {
+        let node = s.spawn(|| run_detector(&lcm, &cfg, &models, &stop));
+        std::thread::sleep(Duration::from_millis(100));
+        stop.store(true, Ordering::Relaxed);
+        node.join().unwrap().expect("node")
+    });
+    assert_eq!(stats, DetectorStats::default());
+    let bad = DetectorNodeConfig {
+        threshold: f64::NAN,
+        ..cfg
+    };
+    let e = run_detector(&lcm, &bad, &models, &stop).unwrap_err();
+    assert!(e.to_string().contains("threshold is NaN"), "{e}");
+}
