@@ -55,4 +55,8 @@ std::unique_ptr<LmaSolver> new_lma_solver(const KdlChain &chain,
                                           rust::Slice<const double> weights,
                                           double eps, std::int32_t max_iter);
 
+// Whether KDL's Eigen::JacobiSVD calls bind to KDL's own instantiation (false
+// when libompl precedes liborocos-kdl in the symbol lookup order).
+bool kdl_svd_binds_to_kdl();
+
 }  // namespace ompl_bridge

@@ -205,6 +205,13 @@ fn wrap_into_limits(q: &mut [f64], limits: &[JointLimits]) -> bool {
     true
 }
 
+/// Whether KDL's LMA will use its own Eigen SVD code in this process (see
+/// the README: libompl exports an incompatible copy; `KdlChain::new` fails
+/// with [`BridgeError::Cpp`] rather than letting LMA abort later).
+pub fn kdl_link_order_ok() -> bool {
+    ffi::kdl_svd_binds_to_kdl()
+}
+
 impl KdlChain {
     /// Builds the chain; `limits` has one entry per row.
     pub fn new(

@@ -8,6 +8,8 @@
 #include <kdl/jacobian.hpp>
 #include <kdl/jntarray.hpp>
 
+#include <dlfcn.h>
+
 #include <stdexcept>
 #include <string>
 
@@ -48,7 +50,22 @@ void fill_joints(rust::Slice<const double> q, KDL::JntArray &out) {
   for (std::size_t i = 0; i < q.size(); ++i) out(i) = q[i];
 }
 
+// Eigen::JacobiSVD<MatrixXd, 2>::allocate, which KDL's LMA uses and libompl
+// also exports (from an older Eigen, it seems: its layout differs).
+constexpr const char *kSvdAllocate =
+    "_ZN5Eigen9JacobiSVDINS_6MatrixIdLin1ELin1ELi0ELin1ELin1EEELi2EE8allocateEllj";
+
 }  // namespace
+
+bool kdl_svd_binds_to_kdl() {
+  void *kdl = dlopen("liborocos-kdl.so.1.5", RTLD_LAZY | RTLD_NOLOAD);
+  if (kdl == nullptr) return true;  // not a shared KDL: nothing to interpose
+  void *own = dlsym(kdl, kSvdAllocate);
+  dlclose(kdl);
+  // What KDL's own calls resolve to: the first definition in global order.
+  void *global = dlsym(RTLD_DEFAULT, kSvdAllocate);
+  return own == nullptr || global == nullptr || own == global;
+}
 
 struct KdlChain::Impl {
   KDL::Chain chain;
@@ -97,6 +114,13 @@ void KdlChain::jacobian(rust::Slice<const double> q,
 std::unique_ptr<KdlChain> new_kdl_chain(rust::Slice<const double> dh,
                                         rust::Slice<const double> base,
                                         rust::Slice<const double> tool) {
+  static const bool svd_ok = kdl_svd_binds_to_kdl();
+  if (!svd_ok) {
+    // Better an error than KDL's LMA aborting on an Eigen assertion later.
+    throw std::runtime_error(
+        "liborocos-kdl's Eigen::JacobiSVD symbols resolve to another library "
+        "(libompl linked before liborocos-kdl?): link orocos-kdl first");
+  }
   if (dh.size() == 0 || dh.size() % 4 != 0) {
     throw std::invalid_argument("DH table needs 4 values per joint");
   }

@@ -8,7 +8,9 @@
 mod kdl;
 mod prm;
 
-pub use kdl::{BridgeError, DhRow, IkError, IkOptions, IkSolution, JointLimits, KdlChain};
+pub use kdl::{
+    kdl_link_order_ok, BridgeError, DhRow, IkError, IkOptions, IkSolution, JointLimits, KdlChain,
+};
 pub use prm::{set_ompl_log_level, OmplLogLevel, Path, PlanError, Prm, PrmOptions};
 
 use prm::{ompl_log, validity_call, validity_panicked, ValidityFn};
@@ -47,6 +49,8 @@ mod ffi {
         fn joint_count(self: &KdlChain) -> usize;
         fn fk(self: &KdlChain, q: &[f64], pose: &mut [f64]) -> Result<()>;
         fn jacobian(self: &KdlChain, q: &[f64], jac: &mut [f64]) -> Result<()>;
+
+        fn kdl_svd_binds_to_kdl() -> bool;
 
         type LmaSolver;
         fn new_lma_solver(

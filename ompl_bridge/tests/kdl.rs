@@ -321,4 +321,5 @@ fn regression_ompl_first_breaks_lma() {
     };
     let sol = chain.ik(&target, &[0.0; 7], &opts).unwrap();
     assert!(sol.residual <= 1e-5);
+    assert!(ompl_bridge::kdl_link_order_ok());
 }

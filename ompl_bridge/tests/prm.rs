@@ -306,3 +306,34 @@ fn planner_is_send() {
     prm.solve(&[1.0, 1.0], &[9.0, 9.0], LIMIT).unwrap();
     check(prm);
 }
+
+/// A closure that changes its mind after planning (as a scene update racing
+/// the planner would) is caught by the re-check of the interpolated path.
+#[test]
+fn recheck_rejects_a_path_the_closure_no_longer_accepts() {
+    use std::sync::atomic::AtomicU64;
+    let opts = PrmOptions {
+        rng_seed: 3,
+        ..PrmOptions::default()
+    };
+    let (start, goal) = ([1.0, 1.0], [9.0, 1.0]);
+    // Planning is deterministic, so a first run tells how many calls come
+    // before the re-check of the returned states.
+    let mut probe = Prm::new(&square(2), wall_with_gap(6.0), &opts).unwrap();
+    let path = probe.solve(&start, &goal, LIMIT).unwrap();
+    let before_recheck = probe.validity_calls() - path.states.len() as u64;
+
+    let calls = Arc::new(AtomicU64::new(0));
+    let counter = calls.clone();
+    let base = wall_with_gap(6.0);
+    let fickle = move |s: &[f64]| {
+        let n = counter.fetch_add(1, Ordering::Relaxed);
+        base(s) && (n < before_recheck || s == start.as_slice())
+    };
+    let mut prm = Prm::new(&square(2), fickle, &opts).unwrap();
+    assert_eq!(
+        prm.solve(&start, &goal, LIMIT).unwrap_err(),
+        PlanError::InvalidPathState { index: 1 }
+    );
+    assert_eq!(calls.load(Ordering::Relaxed), before_recheck + 2);
+}
