@@ -5,6 +5,8 @@ mod bus;
 mod eval_locate;
 mod log_dump;
 mod netns;
+mod node_cmd;
+mod plan_cmd;
 mod spy;
 mod synth_cmd;
 mod train_cmd;
@@ -47,6 +49,14 @@ enum Command {
     /// Find grasp points in images: writes each image's probability heat map
     /// with the best candidates marked, and prints the candidates as JSON.
     Detect(train_cmd::DetectArgs),
+    /// Plan a pick (Sec. 5): hand pose, IK, PRM to the pre-grasp, straight
+    /// approach and lift; prints the trajectories and writes a picture.
+    Plan(plan_cmd::PlanArgs),
+    /// Run one of the stack's processes (nodes) on the LCM bus.
+    Node {
+        #[command(subcommand)]
+        command: node_cmd::NodeCommand,
+    },
     /// Start Debian's lcm-spy with the stair message types on its classpath.
     Spy(spy::SpyArgs),
     /// Benchmarks that print figures (medians, ratios against a baseline run
@@ -141,6 +151,8 @@ fn main() -> Result<()> {
             command: BusCommand::Listen(args),
         } => bus::listen(&args),
         Command::Spy(args) => spy::run_spy(&args),
+        Command::Node { command } => node_cmd::run(&command),
+        Command::Plan(args) => plan_cmd::run(&args),
         Command::Synth(args) => synth_cmd::run(&args),
         Command::Train(args) => train_cmd::train(&args),
         Command::Eval(args) => train_cmd::eval(&args),

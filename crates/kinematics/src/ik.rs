@@ -42,6 +42,10 @@ pub struct IkOptions {
     pub rng_seed: u64,
     /// Levenberg damping of the least-squares step.
     pub damping: f64,
+    /// Weight of the direction error against the position error (metres
+    /// per radian); below 1 the solver gives up orientation first when it
+    /// cannot have both, as when lifting with a 5-dof arm.
+    pub orientation_weight: f64,
 }
 
 impl Default for IkOptions {
@@ -53,6 +57,7 @@ impl Default for IkOptions {
             restarts: 30,
             rng_seed: 0,
             damping: 0.02,
+            orientation_weight: 1.0,
         }
     }
 }
@@ -207,10 +212,16 @@ impl Robot {
                         starts: start + 1,
                     });
                 }
-                let j = self.jacobian(&q)?;
+                let mut j = self.jacobian(&q)?;
+                let mut error = r.error;
+                let w = options.orientation_weight;
+                for row in 3..6 {
+                    j.row_mut(row).scale_mut(w);
+                    error[row] *= w;
+                }
                 let jjt = &j * j.transpose() + Matrix6::identity() * options.damping.powi(2);
                 let Some(chol) = jjt.cholesky() else { break };
-                let mut dq = j.transpose() * chol.solve(&r.error);
+                let mut dq = j.transpose() * chol.solve(&error);
                 // Long steps overshoot in the nonlinear regime.
                 let norm = dq.norm();
                 if norm > 0.5 {

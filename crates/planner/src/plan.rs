@@ -1,0 +1,641 @@
+//! Grasp to trajectory (Sec. 5): choose the hand pose, solve IK, plan a
+//! collision-free path to a pre-grasp pose with PRM (OMPL, through
+//! `ompl_bridge`), then move in a straight line to the grasp and lift.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use kinematics::{GraspTarget, IkOptions, Robot};
+use nalgebra::{Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3};
+use ompl_bridge::{JointLimits, KdlChain, Prm, PrmOptions};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::grasp::{candidate_poses, GraspPose};
+use crate::trajectory::Trajectory;
+use crate::world::{CollisionWorld, Contact};
+use crate::PlanError;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerOptions {
+    /// Kept around every link and hand part in collision checks, metres.
+    pub margin: f64,
+    /// Pre-grasp distance back along the approach, metres.
+    pub approach_distance: f64,
+    /// 5-dof arm: grasp downward within this horizontal distance of the base
+    /// axis, outward beyond it (footnote 9), metres.
+    pub downward_radius: f64,
+    /// Cartesian step of the straight-line approach and lift, metres.
+    pub line_step: f64,
+    /// Largest joint change allowed between two line steps, radians (a
+    /// bigger one means the IK jumped to another branch).
+    pub max_line_joint_step: f64,
+    /// Lift after grasping, metres (the paper lifts about 1 ft).
+    pub lift_height: f64,
+    /// Extra opening beyond the smallest collision-free one, metres.
+    pub opening_clearance: f64,
+    /// IK solutions sampled over the 7-dof arm's redundancy.
+    pub redundancy_samples: usize,
+    /// PRM time limit per query.
+    pub time_limit: Duration,
+    /// Motion-check resolution (fraction of the joint space's extent).
+    pub resolution: f64,
+    /// Milestones grown into the roadmap before the first query.
+    pub roadmap_milestones: u32,
+    /// Plan the gripper opening as one more dimension (the Katana in
+    /// clutter: the hand may narrow to pass between obstacles).
+    pub plan_opening: bool,
+    /// Seeds IK restarts, redundancy sampling and PRM.
+    pub seed: u64,
+    /// Trajectory sampling period, seconds; speed fraction of the limits
+    /// for transit and for the slow approach.
+    pub sample_dt: f64,
+    pub transit_speed: f64,
+    pub approach_speed: f64,
+}
+
+impl Default for PlannerOptions {
+    fn default() -> Self {
+        Self {
+            margin: 0.005,
+            approach_distance: 0.1,
+            downward_radius: 0.35,
+            line_step: 0.01,
+            max_line_joint_step: 0.25,
+            lift_height: 0.3,
+            opening_clearance: 0.01,
+            redundancy_samples: 12,
+            time_limit: Duration::from_secs(2),
+            resolution: 0.005,
+            roadmap_milestones: 300,
+            plan_opening: false,
+            seed: 0,
+            sample_dt: 0.05,
+            transit_speed: 0.8,
+            approach_speed: 0.3,
+        }
+    }
+}
+
+/// Everything the executive needs to perform a pick.
+#[derive(Debug, Clone)]
+pub struct PickPlan {
+    pub grasp: GraspPose,
+    /// Finger opening for the transit and approach, metres.
+    pub opening: f64,
+    pub q_pre_grasp: Vec<f64>,
+    pub q_grasp: Vec<f64>,
+    /// Start -> pre-grasp (PRM), pre-grasp -> grasp (straight line), grasp
+    /// -> lifted (straight up).
+    pub transit: Trajectory,
+    pub approach: Trajectory,
+    pub lift: Trajectory,
+    /// Transit waypoints before timing (the PRM path after shortcutting).
+    pub transit_waypoints: Vec<Vec<f64>>,
+    /// Smallest distance from the arm to obstacles at the grasp, metres.
+    pub clearance: f64,
+    /// Hand poses tried before this one, with why each failed.
+    pub rejected: Vec<(GraspPose, String)>,
+}
+
+/// The planner for one robot in one collision world; its PRM roadmap is
+/// kept across queries until the world changes.
+pub struct Planner {
+    robot: Arc<Robot>,
+    world: Arc<CollisionWorld>,
+    options: PlannerOptions,
+    kdl: Option<KdlChain>,
+    prm: Option<Prm>,
+    /// The opening the current roadmap's validity was built for.
+    prm_opening: f64,
+}
+
+impl std::fmt::Debug for Planner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Planner")
+            .field("robot", &self.robot.name())
+            .field("options", &self.options)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The rows and limits of a robot as the bridge wants them.
+pub fn kdl_chain(robot: &Robot) -> Result<KdlChain, PlanError> {
+    let rows: Vec<ompl_bridge::DhRow> = robot
+        .config()
+        .joints
+        .iter()
+        .map(|j| ompl_bridge::DhRow {
+            a: j.dh.a,
+            alpha: j.dh.alpha,
+            d: j.dh.d,
+            theta_offset: j.dh.theta_offset,
+        })
+        .collect();
+    let limits = joint_limits(robot);
+    Ok(KdlChain::new(
+        &rows,
+        &limits,
+        Some(*robot.chain_base()),
+        Some(*robot.tool_offset()),
+    )?)
+}
+
+fn joint_limits(robot: &Robot) -> Vec<JointLimits> {
+    robot
+        .config()
+        .joints
+        .iter()
+        .map(|j| JointLimits {
+            lower: j.lower,
+            upper: j.upper,
+        })
+        .collect()
+}
+
+/// The tool orientation for a grasp target: z along the approach, the
+/// gripper's closing axis along the requested one.
+pub fn target_rotation(robot: &Robot, target: &GraspTarget) -> UnitQuaternion<f64> {
+    let z = target.approach.into_inner();
+    let c = target
+        .closing
+        .map(|c| c.into_inner())
+        .unwrap_or_else(|| z.cross(&Vector3::x()));
+    let c = (c - z * c.dot(&z)).normalize();
+    let tool_c = Vector3::from(robot.config().gripper.closing_axis).normalize();
+    let world = Matrix3::from_columns(&[c, z.cross(&c), z]);
+    let tool = Matrix3::from_columns(&[tool_c, Vector3::z().cross(&tool_c), Vector3::z()]);
+    UnitQuaternion::from_matrix(&(world * tool.transpose()))
+}
+
+impl Planner {
+    pub fn new(
+        robot: Arc<Robot>,
+        world: CollisionWorld,
+        options: PlannerOptions,
+    ) -> Result<Self, PlanError> {
+        // KDL serves the 6-D IK of redundant arms; a 5-dof arm cannot reach
+        // arbitrary 6-D poses and uses the position-plus-direction solver.
+        let kdl = if robot.dof() >= 6 {
+            Some(kdl_chain(&robot)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            robot,
+            world: Arc::new(world),
+            options,
+            kdl,
+            prm: None,
+            prm_opening: f64::NAN,
+        })
+    }
+
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    pub fn world(&self) -> &CollisionWorld {
+        &self.world
+    }
+
+    pub fn options(&self) -> &PlannerOptions {
+        &self.options
+    }
+
+    /// Replaces the collision world; the roadmap is rebuilt on the next query.
+    pub fn set_world(&mut self, world: CollisionWorld) {
+        self.world = Arc::new(world);
+        self.prm = None;
+    }
+
+    /// Milestones in the kept roadmap (0 before the first query).
+    pub fn roadmap_size(&self) -> usize {
+        self.prm.as_ref().map_or(0, |p| p.milestone_count())
+    }
+
+    /// A conservative bound on how far the grasp centre can be from the
+    /// first joint's axis origin: the sum of all link lengths and the tool.
+    pub fn reach(&self) -> (Point3<f64>, f64) {
+        let cfg = self.robot.config();
+        let shoulder = self.robot.chain_base() * Point3::new(0.0, 0.0, cfg.joints[0].dh.d);
+        let links: f64 = cfg
+            .joints
+            .iter()
+            .skip(1)
+            .map(|j| j.dh.a.abs() + j.dh.d.abs())
+            .sum();
+        let first = cfg.joints[0].dh.a.abs();
+        (
+            shoulder,
+            links + first + self.robot.tool_offset().translation.vector.norm(),
+        )
+    }
+
+    fn ik(&self, target: &GraspTarget, seed: &[f64], salt: u64) -> Result<Vec<f64>, String> {
+        match &self.kdl {
+            None => {
+                let opts = IkOptions {
+                    rng_seed: self.options.seed ^ salt,
+                    ..IkOptions::default()
+                };
+                self.robot
+                    .ik(target, seed, &opts)
+                    .map(|s| s.q)
+                    .map_err(|e| e.to_string())
+            }
+            Some(kdl) => {
+                let pose = Isometry3::from_parts(
+                    Translation3::from(target.position.coords),
+                    target_rotation(&self.robot, target),
+                );
+                let opts = ompl_bridge::IkOptions {
+                    rng_seed: self.options.seed ^ salt,
+                    time_budget: Duration::from_millis(20),
+                    ..ompl_bridge::IkOptions::default()
+                };
+                kdl.ik(&pose, seed, &opts)
+                    .map(|s| s.q)
+                    .map_err(|e| e.to_string())
+            }
+        }
+    }
+
+    /// IK that gives up the hand's orientation before its position: for the
+    /// lift, where a 5-dof arm cannot keep a downward hand all the way up.
+    fn ik_position_first(
+        &self,
+        target: &GraspTarget,
+        seed: &[f64],
+        salt: u64,
+    ) -> Result<Vec<f64>, String> {
+        let opts = IkOptions {
+            rng_seed: self.options.seed ^ salt,
+            orientation_weight: 0.01,
+            angle_tolerance: 0.8,
+            // Where exactly the lifted object ends up does not matter.
+            position_tolerance: 5e-4,
+            restarts: 0,
+            ..IkOptions::default()
+        };
+        self.robot
+            .ik(target, seed, &opts)
+            .map(|s| s.q)
+            .map_err(|e| e.to_string())
+    }
+
+    /// The grasp configuration and its opening: for a redundant arm the
+    /// sampled IK solution with the most clearance, for a 5-dof arm the
+    /// solution from the seed.
+    fn grasp_configuration(
+        &self,
+        target: &GraspTarget,
+        seed: &[f64],
+    ) -> Result<(Vec<f64>, f64, f64), String> {
+        let samples = if self.kdl.is_some() {
+            self.options.redundancy_samples.max(1)
+        } else {
+            1
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(self.options.seed ^ 0x5eed);
+        let mut best: Option<(Vec<f64>, f64, f64)> = None;
+        let mut last_reason = String::from("no IK solution");
+        for k in 0..samples {
+            let start: Vec<f64> = if k == 0 {
+                seed.to_vec()
+            } else {
+                self.robot
+                    .config()
+                    .joints
+                    .iter()
+                    .map(|j| rng.gen_range(j.lower..=j.upper))
+                    .collect()
+            };
+            let q = match self.ik(target, &start, k as u64) {
+                Ok(q) => q,
+                Err(e) => {
+                    last_reason = format!("IK failed: {e}");
+                    continue;
+                }
+            };
+            let opening = match self.choose_opening(&q) {
+                Ok(o) => o,
+                Err(contact) => {
+                    last_reason = format!("grasp configuration in collision: {contact}");
+                    continue;
+                }
+            };
+            let clearance = self
+                .world
+                .clearance(&self.robot, &q, opening)
+                .unwrap_or(0.0);
+            if best.as_ref().is_none_or(|(_, _, c)| clearance > *c) {
+                best = Some((q, opening, clearance));
+            }
+        }
+        best.ok_or(last_reason)
+    }
+
+    /// The hand opening at grasp configuration `q` (Sec. 5): with a known
+    /// target shape, the smallest opening at which no finger touches it or
+    /// an obstacle, plus the configured clearance; without one, the widest
+    /// opening clear of obstacles. The contact when no opening is free.
+    pub fn choose_opening(&self, q: &[f64]) -> Result<f64, Contact> {
+        let g = &self.robot.config().gripper;
+        let steps = 50;
+        let openings = (0..=steps)
+            .map(|k| g.min_opening + (g.max_opening - g.min_opening) * k as f64 / steps as f64);
+        let mut last = None;
+        if self.world.target().is_some() {
+            // The target counts as an obstacle for the fingers here.
+            let mut strict = (*self.world).clone();
+            if let Some(t) = strict.target().cloned() {
+                strict.add(t);
+            }
+            for o in openings {
+                match strict.check(&self.robot, q, o) {
+                    Ok(None) => {
+                        let widened = (o + self.options.opening_clearance).min(g.max_opening);
+                        // The widened hand must still clear the obstacles.
+                        if self.world.is_free(&self.robot, q, widened) {
+                            return Ok(widened);
+                        }
+                        return Ok(o);
+                    }
+                    Ok(Some(c)) => last = Some(c),
+                    Err(e) => {
+                        last = Some(Contact::Target {
+                            part: e.to_string(),
+                        })
+                    }
+                }
+            }
+        } else {
+            // Unknown object: open as wide as the surroundings allow, but no
+            // narrower than half the hand.
+            for o in openings.rev().take(steps / 2 + 1) {
+                match self.world.check(&self.robot, q, o) {
+                    Ok(None) => return Ok(o),
+                    Ok(Some(c)) => last = Some(c),
+                    Err(e) => {
+                        last = Some(Contact::Target {
+                            part: e.to_string(),
+                        })
+                    }
+                }
+            }
+        }
+        Err(last.unwrap_or(Contact::Target {
+            part: "hand".into(),
+        }))
+    }
+
+    /// A straight Cartesian line from `from_q`'s tool pose to `to`, keeping
+    /// the orientation; every step IK-solved from the previous and checked.
+    fn line(
+        &self,
+        from_q: &[f64],
+        to: &Point3<f64>,
+        target: &GraspTarget,
+        opening: f64,
+        check_target: bool,
+        keep_orientation: bool,
+    ) -> Result<Vec<Vec<f64>>, String> {
+        let start = self.robot.tool_pose(from_q).map_err(|e| e.to_string())?;
+        let from = Point3::from(start.translation.vector);
+        let steps = ((to - from).norm() / self.options.line_step)
+            .ceil()
+            .max(1.0) as usize;
+        let mut path = vec![from_q.to_vec()];
+        let world = if check_target {
+            self.world.clone()
+        } else {
+            let mut w = (*self.world).clone();
+            w.set_target(None);
+            Arc::new(w)
+        };
+        for k in 1..=steps {
+            let p = from + (to - from) * (k as f64 / steps as f64);
+            let prev = path.last().expect("path starts with from_q").clone();
+            let step_target = if keep_orientation {
+                GraspTarget {
+                    position: p,
+                    ..*target
+                }
+            } else {
+                // Follow the hand's current orientation, so that what the
+                // solver gives up accumulates gradually along the line.
+                let now = self.robot.tool_pose(&prev).map_err(|e| e.to_string())?;
+                let closing = Vector3::from(self.robot.config().gripper.closing_axis);
+                GraspTarget {
+                    position: p,
+                    approach: nalgebra::Unit::new_normalize(now.rotation * Vector3::z()),
+                    closing: Some(nalgebra::Unit::new_normalize(now.rotation * closing)),
+                }
+            };
+            let q = if keep_orientation {
+                self.ik(&step_target, &prev, 1000 + k as u64)?
+            } else {
+                self.ik_position_first(&step_target, &prev, 1000 + k as u64)?
+            };
+            let jump = q
+                .iter()
+                .zip(&prev)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            if jump > self.options.max_line_joint_step {
+                return Err(format!(
+                    "the straight line needs a joint jump of {jump:.2} rad at step {k} of {steps}"
+                ));
+            }
+            if let Some(contact) = world
+                .check(&self.robot, &q, opening)
+                .map_err(|e| e.to_string())?
+            {
+                return Err(format!(
+                    "the straight line collides at step {k} of {steps}: {contact}"
+                ));
+            }
+            path.push(q);
+        }
+        Ok(path)
+    }
+
+    fn transit(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        opening: f64,
+    ) -> Result<Vec<Vec<f64>>, PlanError> {
+        let needs_new = match &self.prm {
+            None => true,
+            Some(_) => !self.options.plan_opening && self.prm_opening != opening,
+        };
+        if needs_new {
+            let robot = self.robot.clone();
+            let world = self.world.clone();
+            let dof = robot.dof();
+            let mut bounds = joint_limits(&robot);
+            let plan_opening = self.options.plan_opening;
+            if plan_opening {
+                let g = &robot.config().gripper;
+                bounds.push(JointLimits {
+                    lower: g.min_opening,
+                    upper: g.max_opening,
+                });
+            }
+            let validity = move |s: &[f64]| {
+                let o = if plan_opening { s[dof] } else { opening };
+                world.is_free(&robot, &s[..dof], o)
+            };
+            let opts = PrmOptions {
+                resolution: self.options.resolution,
+                rng_seed: self.options.seed,
+                ..PrmOptions::default()
+            };
+            let mut prm = Prm::new(&bounds, validity, &opts)?;
+            prm.grow(self.options.roadmap_milestones, self.options.time_limit)?;
+            self.prm = Some(prm);
+            self.prm_opening = opening;
+        }
+        let prm = self.prm.as_mut().expect("built above");
+        let (s, g) = if self.options.plan_opening {
+            let current = self.robot.config().gripper.max_opening;
+            let mut s = start.to_vec();
+            s.push(current);
+            let mut g = goal.to_vec();
+            g.push(opening);
+            (s, g)
+        } else {
+            (start.to_vec(), goal.to_vec())
+        };
+        let path = prm.solve(&s, &g, self.options.time_limit)?;
+        let dof = self.robot.dof();
+        Ok(path
+            .waypoints
+            .into_iter()
+            .map(|w| w[..dof].to_vec())
+            .collect())
+    }
+
+    /// Plans a pick of the grasp point from the arm's current configuration.
+    pub fn plan_pick(
+        &mut self,
+        start: &[f64],
+        point: &Point3<f64>,
+        wrist_angle: f64,
+    ) -> Result<PickPlan, PlanError> {
+        self.robot.check_limits(start)?;
+        if !point.coords.iter().all(|c| c.is_finite()) || !wrist_angle.is_finite() {
+            return Err(PlanError::BadInput(format!(
+                "grasp point {point:?} with wrist angle {wrist_angle}: expected finite numbers"
+            )));
+        }
+        let max_opening = self.robot.config().gripper.max_opening;
+        if let Some(contact) = self.world.check(&self.robot, start, max_opening)? {
+            return Err(PlanError::StartInCollision(contact.to_string()));
+        }
+        let (shoulder, reach) = self.reach();
+        let distance = (point - shoulder).norm();
+        if distance > reach {
+            return Err(PlanError::OutOfReach { distance, reach });
+        }
+        let o = &self.options;
+        let poses = candidate_poses(
+            &self.robot,
+            point,
+            wrist_angle,
+            o.approach_distance,
+            o.downward_radius,
+        );
+        let mut rejected: Vec<(GraspPose, String)> = Vec::new();
+        let mut last_error: Option<PlanError> = None;
+        for pose in poses {
+            let (q_grasp, opening, clearance) = match self.grasp_configuration(&pose.target, start)
+            {
+                Ok(x) => x,
+                Err(reason) => {
+                    rejected.push((pose, reason));
+                    continue;
+                }
+            };
+            let pre_target = GraspTarget {
+                position: pose.pre_grasp,
+                ..pose.target
+            };
+            let q_pre = match self.ik(&pre_target, &q_grasp, 77) {
+                Ok(q) => q,
+                Err(e) => {
+                    rejected.push((pose, format!("pre-grasp IK failed: {e}")));
+                    continue;
+                }
+            };
+            // The straight approach runs from the pre-grasp to the grasp;
+            // plan it backwards from the grasp so that it ends exactly there.
+            let approach =
+                match self.line(&q_grasp, &pose.pre_grasp, &pose.target, opening, true, true) {
+                    Ok(mut p) => {
+                        p.reverse();
+                        p
+                    }
+                    Err(reason) => {
+                        rejected.push((pose, reason));
+                        continue;
+                    }
+                };
+            let q_pre = approach.first().cloned().unwrap_or(q_pre);
+            let transit = match self.transit(start, &q_pre, opening) {
+                Ok(t) => t,
+                Err(e) => {
+                    rejected.push((pose, e.to_string()));
+                    last_error = Some(e);
+                    continue;
+                }
+            };
+            let lifted = pose.target.position + Vector3::new(0.0, 0.0, self.options.lift_height);
+            let lift = match self.line(
+                &q_grasp,
+                &lifted,
+                &pose.target,
+                self.robot.config().gripper.min_opening,
+                false,
+                false,
+            ) {
+                Ok(p) => p,
+                Err(reason) => {
+                    rejected.push((pose, format!("lift: {reason}")));
+                    continue;
+                }
+            };
+            let o = &self.options;
+            let transit_traj =
+                Trajectory::from_path(&self.robot, &transit, o.sample_dt, o.transit_speed)?;
+            let approach_traj =
+                Trajectory::from_polyline(&self.robot, &approach, o.sample_dt, o.approach_speed)?;
+            let lift_traj =
+                Trajectory::from_polyline(&self.robot, &lift, o.sample_dt, o.approach_speed)?;
+            return Ok(PickPlan {
+                grasp: pose,
+                opening,
+                q_pre_grasp: q_pre,
+                q_grasp,
+                transit: transit_traj,
+                approach: approach_traj,
+                lift: lift_traj,
+                transit_waypoints: transit,
+                clearance,
+                rejected,
+            });
+        }
+        if let Some(e @ PlanError::Prm(ompl_bridge::PlanError::NoPath { .. })) = last_error {
+            return Err(e);
+        }
+        Err(PlanError::NoGrasp {
+            tried: rejected
+                .iter()
+                .map(|(p, r)| format!("{}: {r}", p.kind.name()))
+                .collect::<Vec<_>>()
+                .join("; "),
+        })
+    }
+}
