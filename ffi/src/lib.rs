@@ -584,3 +584,173 @@ pub unsafe extern "C" fn stair_locate(
         Ok(())
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::ffi::CString;
+
+    fn model() -> *mut StairModel {
+        let path = CString::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../config/models/default.json"
+        ))
+        .unwrap();
+        let mut m = std::ptr::null_mut();
+        // SAFETY: valid string and out pointer.
+        assert_eq!(
+            unsafe { stair_model_load(path.as_ptr(), &mut m) },
+            StairStatus::Ok
+        );
+        m
+    }
+
+    /// An 80x60 test picture in `format` (bytes per pixel `bpp`) with `pad`
+    /// bytes after every row.
+    fn picture(format: StairPixelFormat, bpp: usize, pad: usize) -> (Vec<u8>, usize) {
+        let (w, h) = (80usize, 60usize);
+        let stride = w * bpp + pad;
+        let mut out = vec![0xEEu8; stride * h];
+        for y in 0..h {
+            for x in 0..w {
+                let (r, g, b) = ((x * 3) as u8, (y * 4) as u8, ((x * y) % 251) as u8);
+                let px: Vec<u8> = match format {
+                    StairPixelFormat::Rgb8 => vec![r, g, b],
+                    StairPixelFormat::Bgr8 => vec![b, g, r],
+                    StairPixelFormat::Rgba8 => vec![r, g, b, 7],
+                    StairPixelFormat::Bgra8 => vec![b, g, r, 7],
+                    StairPixelFormat::Gray8 => vec![g],
+                };
+                out[y * stride + x * bpp..][..bpp].copy_from_slice(&px);
+            }
+        }
+        (out, stride)
+    }
+
+    fn camera() -> StairCamera {
+        StairCamera {
+            fx: 100.0,
+            fy: 100.0,
+            cx: 39.5,
+            cy: 29.5,
+            width: 80,
+            height: 60,
+            position: [0.0, 0.0, 1.0],
+            orientation: [0.0, 1.0, 0.0, 0.0],
+        }
+    }
+
+    fn detect(
+        model: *const StairModel,
+        data: &[u8],
+        stride: usize,
+        format: u32,
+    ) -> Vec<StairCandidate> {
+        let img = StairImage {
+            data: data.as_ptr(),
+            len: data.len(),
+            width: 80,
+            height: 60,
+            stride,
+            pixel_format: format,
+        };
+        let mut d = std::ptr::null_mut();
+        let cam = camera();
+        // SAFETY: all pointers are valid for the call.
+        let s = unsafe { stair_detect(model, &img, &cam, 0.0, std::ptr::null(), &mut d) };
+        assert_eq!(s, StairStatus::Ok);
+        let (mut c, mut n) = (std::ptr::null(), 0);
+        // SAFETY: `d` is a live detection.
+        assert_eq!(
+            unsafe { stair_detection_candidates(d, &mut c, &mut n) },
+            StairStatus::Ok
+        );
+        // SAFETY: the library lends `n` candidates at `c` until the free below.
+        let out = unsafe { std::slice::from_raw_parts(c, n) }.to_vec();
+        // SAFETY: freed once.
+        unsafe { stair_detection_free(d) };
+        out
+    }
+
+    #[test]
+    fn every_colour_layout_and_padding_gives_the_same_candidates() {
+        let m = model();
+        let (rgb, stride) = picture(StairPixelFormat::Rgb8, 3, 0);
+        let want = detect(m, &rgb, stride, StairPixelFormat::Rgb8 as u32);
+        assert!(!want.is_empty());
+        for (f, bpp) in [
+            (StairPixelFormat::Bgr8, 3),
+            (StairPixelFormat::Rgba8, 4),
+            (StairPixelFormat::Bgra8, 4),
+        ] {
+            let (data, stride) = picture(f, bpp, 5);
+            assert_eq!(detect(m, &data, stride, f as u32), want, "{f:?}");
+        }
+        // SAFETY: loaded above, freed once.
+        unsafe { stair_model_free(m) };
+    }
+
+    #[test]
+    fn one_model_is_shared_by_threads() {
+        let m = model() as usize;
+        let (rgb, stride) = picture(StairPixelFormat::Gray8, 1, 3);
+        let want = detect(m as *const _, &rgb, stride, 0);
+        let results: Vec<Vec<StairCandidate>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..3)
+                .map(|_| s.spawn(|| detect(m as *const _, &rgb, stride, 0)))
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        assert!(results.iter().all(|r| *r == want));
+        // SAFETY: loaded above, freed once, after the threads ended.
+        unsafe { stair_model_free(m as *mut _) };
+    }
+
+    #[test]
+    fn misaligned_and_oversized_arguments_are_refused() {
+        let m = model();
+        let cam = camera();
+        let bytes = vec![0u8; std::mem::size_of::<StairImage>() + 8];
+        let misaligned = bytes[1..].as_ptr() as *const StairImage;
+        let mut d = std::ptr::null_mut();
+        // SAFETY: the misaligned pointer is refused before it is read.
+        let s = unsafe { stair_detect(m, misaligned, &cam, 0.1, std::ptr::null(), &mut d) };
+        assert_eq!(s, StairStatus::InvalidArgument);
+        // SAFETY: the library's thread-local message.
+        let msg = unsafe { CStr::from_ptr(stair_last_error()) }
+            .to_string_lossy()
+            .into_owned();
+        assert!(
+            msg.contains("image") && msg.contains("not aligned"),
+            "{msg}"
+        );
+
+        let mut cfg = std::mem::MaybeUninit::<StairLocatorConfig>::uninit();
+        // SAFETY: writable config.
+        unsafe { stair_locator_config_default(cfg.as_mut_ptr()) };
+        // SAFETY: initialised by the call above.
+        let cfg = unsafe { cfg.assume_init() };
+        let mut l = std::ptr::null_mut();
+        // SAFETY: valid pointers.
+        assert_eq!(unsafe { stair_locator_new(&cfg, &mut l) }, StairStatus::Ok);
+        let view = StairView {
+            camera: cam,
+            candidates: std::ptr::NonNull::<StairCandidate>::dangling().as_ptr(),
+            num_candidates: usize::MAX / 2,
+        };
+        let mut n = 0;
+        // SAFETY: the oversized count is refused before the array is read.
+        let s = unsafe { stair_locate(l, &view, 1, std::ptr::null_mut(), 0, &mut n) };
+        assert_eq!(s, StairStatus::InvalidArgument);
+        // SAFETY: as above.
+        let msg = unsafe { CStr::from_ptr(stair_last_error()) }
+            .to_string_lossy()
+            .into_owned();
+        assert!(msg.contains("views[0].num_candidates"), "{msg}");
+        // SAFETY: freed once each.
+        unsafe {
+            stair_locator_free(l);
+            stair_model_free(m);
+        }
+    }
+}
