@@ -90,8 +90,11 @@ pub struct PickPlan {
     pub transit: Trajectory,
     pub approach: Trajectory,
     pub lift: Trajectory,
-    /// Transit waypoints before timing (the PRM path after shortcutting).
+    /// Transit waypoints before timing (the PRM path after shortcutting),
+    /// and the hand opening to command at each: the executive narrows the
+    /// hand on the way when the opening is planned (`plan_opening`).
     pub transit_waypoints: Vec<Vec<f64>>,
+    pub transit_openings: Vec<f64>,
     /// Smallest distance from the arm to obstacles at the grasp, metres.
     pub clearance: f64,
     /// Hand poses tried before this one, with why each failed.
@@ -461,12 +464,14 @@ impl Planner {
         Ok(path)
     }
 
+    /// PRM from `start` to `goal`: the waypoints and the hand opening at
+    /// each (constant unless the opening is planned).
     fn transit(
         &mut self,
         start: &[f64],
         goal: &[f64],
         opening: f64,
-    ) -> Result<Vec<Vec<f64>>, PlanError> {
+    ) -> Result<(Vec<Vec<f64>>, Vec<f64>), PlanError> {
         let needs_new = match &self.prm {
             None => true,
             Some(_) => !self.options.plan_opening && self.prm_opening != opening,
@@ -511,11 +516,23 @@ impl Planner {
         };
         let path = prm.solve(&s, &g, self.options.time_limit)?;
         let dof = self.robot.dof();
-        Ok(path
+        let openings = path
+            .waypoints
+            .iter()
+            .map(|w| {
+                if self.options.plan_opening {
+                    w[dof]
+                } else {
+                    opening
+                }
+            })
+            .collect();
+        let joints = path
             .waypoints
             .into_iter()
             .map(|w| w[..dof].to_vec())
-            .collect())
+            .collect();
+        Ok((joints, openings))
     }
 
     /// Plans a pick of the grasp point from the arm's current configuration.
@@ -584,7 +601,7 @@ impl Planner {
                     }
                 };
             let q_pre = approach.first().cloned().unwrap_or(q_pre);
-            let transit = match self.transit(start, &q_pre, opening) {
+            let (transit, transit_openings) = match self.transit(start, &q_pre, opening) {
                 Ok(t) => t,
                 Err(e) => {
                     rejected.push((pose, e.to_string()));
@@ -623,6 +640,7 @@ impl Planner {
                 approach: approach_traj,
                 lift: lift_traj,
                 transit_waypoints: transit,
+                transit_openings,
                 clearance,
                 rejected,
             });

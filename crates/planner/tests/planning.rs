@@ -259,3 +259,27 @@ fn kdl_forward_kinematics_matches_ours_for_both_arms() {
         }
     }
 }
+
+#[test]
+fn katana_in_clutter_can_plan_its_opening_as_a_sixth_dimension() {
+    // Sec. 5: in clutter the Katana's gripper opening is planned along with
+    // its five joints, so the hand can narrow to pass between obstacles.
+    let options = PlannerOptions {
+        plan_opening: true,
+        ..PlannerOptions::default()
+    };
+    let mut p = planner("stair1", "clutter", options);
+    let home = p.robot().config().driver.home.clone();
+    let (x0, y0) = scenes::work_centre(p.robot());
+    let plan = p
+        .plan_pick(&home, &Point3::new(x0 - 0.12, y0, 0.03), 0.0)
+        .unwrap();
+    assert_executable(&p, &plan.approach, plan.opening, true);
+    // Every transit waypoint is free at the opening planned for it, and the
+    // plan ends at the opening chosen for the grasp.
+    assert_eq!(plan.transit_openings.len(), plan.transit_waypoints.len());
+    for (q, o) in plan.transit_waypoints.iter().zip(&plan.transit_openings) {
+        assert!(p.world().is_free(p.robot(), q, *o), "opening {o}");
+    }
+    assert!((plan.transit_openings.last().unwrap() - plan.opening).abs() < 1e-9);
+}
