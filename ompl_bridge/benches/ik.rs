@@ -1,6 +1,7 @@
 //! IK on 10,000 random reachable Barrett WAM poses (tolerance 1e-5, 5 ms
 //! budget, seeded restarts): success rate and time per solve.
-//! `cargo bench -p ompl-bridge --bench ik`; OMPL_BRIDGE_IK_POSES overrides the count.
+//! `cargo bench -p ompl-bridge --bench ik`; OMPL_BRIDGE_IK_POSES overrides the count,
+//! OMPL_BRIDGE_IK_MAX_ITER the iterations per attempt.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -19,7 +20,13 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(10_000);
     let chain = common::wam();
-    let opts = IkOptions::default();
+    let mut opts = IkOptions::default();
+    if let Some(n) = std::env::var("OMPL_BRIDGE_IK_MAX_ITER")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        opts.max_iterations = n;
+    }
     // Warm caches and the allocator before timing.
     let _ = common::ik_run(&chain, 50, &opts, 12345);
     let run = common::ik_run(&chain, poses, &opts, 1);
@@ -27,8 +34,8 @@ fn main() {
     times.sort();
     let total: Duration = times.iter().sum();
     println!(
-        "ik/wam: {} poses, tolerance {:e}, budget {:?}, seed = zero configuration",
-        poses, opts.tolerance, opts.time_budget
+        "ik/wam: {} poses, tolerance {:e}, budget {:?}, {} LMA iterations per attempt, seed = zero configuration",
+        poses, opts.tolerance, opts.time_budget, opts.max_iterations
     );
     println!(
         "ik/wam: success {:.2} % ({} of {}), mean restarts per success {:.2}, mean LMA iterations per success {:.1}",

@@ -93,7 +93,9 @@ mod ffi {
 }
 
 // SAFETY: every C++ method on KdlChain is const and builds its KDL solver per
-// call, so the chain is immutable after construction and may be shared.
+// call, so the chain is immutable after construction and may be shared. (KDL's
+// only mutable cache, in Joint::pose, serves RotAxis joints; ours are RotZ
+// and fixed.)
 unsafe impl Send for ffi::KdlChain {}
 unsafe impl Sync for ffi::KdlChain {}
 // SAFETY: an OMPL planner owns all its state and is only driven through

@@ -212,7 +212,10 @@ impl Prm {
         F: Fn(&[f64]) -> bool + Send + Sync + 'static,
     {
         if bounds.is_empty() {
-            return Err(BridgeError::EmptyChain.into());
+            return Err(BridgeError::InvalidOption(
+                "planner bounds need at least one dimension".into(),
+            )
+            .into());
         }
         check_limits(bounds)?;
         if let Some((i, _)) = bounds.iter().enumerate().find(|(_, b)| b.lower >= b.upper) {
