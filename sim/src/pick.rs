@@ -1,0 +1,589 @@
+//! Scripted grasps without perception: a grasp pose from the object's own
+//! grasp labels, executed through the driver interface (trajectories and
+//! gripper commands, exactly what the planner and executive send), and
+//! judged as the paper judges a pick (Sec. 6): the object is lifted by
+//! about 0.3 m and held for 30 s without leaving the hand. Slip, the drift
+//! of the object's pose relative to the hand during the hold, is measured.
+
+use ::nalgebra::{Isometry3, Point3, Unit, Vector3};
+use kinematics::ik::{GraspTarget, IkOptions};
+use lcmtypes::stair::{arm_status_t, gripper_command_t};
+
+use crate::trajectory;
+use crate::{Sim, SimError};
+
+/// Fingertips stop this far above the surface the object rests on, metres.
+pub const TIP_CLEARANCE: f64 = 0.001;
+
+/// How a pick goes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PickOptions {
+    /// Lift height, metres (the paper: about 0.3 m, more than 1 foot).
+    pub lift: f64,
+    /// How long the lifted object must stay in the hand, seconds (30 s in
+    /// the paper; shorter in debug tests).
+    pub hold: f64,
+    /// Pre-grasp stand-off along the approach, metres.
+    pub standoff: f64,
+    /// Lowest lift that counts, metres.
+    pub min_lift: f64,
+    /// Largest drift of the object relative to the hand that still counts
+    /// as held, metres.
+    pub max_slip: f64,
+}
+
+impl Default for PickOptions {
+    fn default() -> Self {
+        Self {
+            // A little over the paper's 0.3 m, so that an object hanging from
+            // its handle still rises by the required height.
+            lift: 0.32,
+            hold: 30.0,
+            standoff: 0.1,
+            min_lift: 0.25,
+            max_slip: 0.03,
+        }
+    }
+}
+
+/// A grasp pose for the hand.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraspPlan {
+    /// Index of the grasp label used.
+    pub label: usize,
+    pub target: GraspTarget,
+    /// Joint configurations: above the object, at the grasp, lifted.
+    pub pregrasp: Vec<f64>,
+    pub grasp: Vec<f64>,
+    pub lifted: Vec<f64>,
+    /// Gripper opening to approach with, metres.
+    pub opening: f64,
+}
+
+/// What happened.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PickReport {
+    pub robot: String,
+    pub object: String,
+    pub plan: Option<GraspPlan>,
+    /// Height the object gained by the end of the lift, metres.
+    pub lifted_by: f64,
+    /// Height it had gained at the end of the hold.
+    pub held_at: f64,
+    /// Drift of the object's pose in the hand frame over the hold.
+    pub slip_m: f64,
+    pub slip_deg: f64,
+    pub in_hand_at_end: bool,
+    pub success: bool,
+    /// Why it failed (empty on success).
+    pub reason: String,
+    /// Simulated seconds the pick took.
+    pub sim_time: f64,
+}
+
+/// Candidate grasps from the labels of the target object in its current
+/// pose: (label index, target), most promising first. Parts are taken from
+/// above where the fingers can straddle them, upright round parts (stems)
+/// also from the side, each with the hand tilted back towards the robot
+/// as an alternative (a 5-dof arm cannot point straight down everywhere).
+/// Variants whose fingers or palm would pass through the object on the way
+/// in are dropped.
+pub fn candidates(sim: &Sim, standoff: f64) -> Vec<(usize, GraspTarget)> {
+    let Some(pose) = sim.object_pose(0) else {
+        return Vec::new();
+    };
+    let o = &sim.world.objects[0];
+    let robot = sim.robot();
+    let g = &robot.config().gripper;
+    let support = lowest_z(&o.model, &pose);
+    let half_len = g.finger_length / 2.0;
+    let down = -Vector3::z();
+    let mut out: Vec<(usize, usize, GraspTarget)> = Vec::new();
+    for (k, label) in o.model.grasps.iter().enumerate() {
+        let l = label.transformed(&pose);
+        let width = 2.0 * l.radius;
+        if width + 0.01 > g.max_opening {
+            continue;
+        }
+        let c = l.centre();
+        let radial = Vector3::new(c.x, c.y, 0.0);
+        let radial = if radial.norm() > 1e-6 {
+            radial.normalize()
+        } else {
+            Vector3::x()
+        };
+        let level = |v: Vector3<f64>| {
+            let w = Vector3::new(v.x, v.y, 0.0);
+            (w.norm() > 0.2).then(|| w.normalize())
+        };
+        // (approach, closing) in order of preference
+        let mut variants: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::new();
+        let top_down = |closing: Vector3<f64>, variants: &mut Vec<_>| {
+            for deg in [0.0f64, 20.0, 40.0] {
+                let t = deg.to_radians();
+                variants.push((down * t.cos() + radial * t.sin(), closing));
+            }
+        };
+        let side = |from: Vector3<f64>, variants: &mut Vec<(Vector3<f64>, Vector3<f64>)>| {
+            for deg in [0.0f64, 25.0, 45.0] {
+                let t = deg.to_radians();
+                variants.push((from * t.cos() + down * t.sin(), Vector3::z().cross(&from)));
+            }
+        };
+        match l.round_about {
+            Some(axis) if axis.z.abs() > 0.8 => {
+                if let Some(cl) = level(l.closing.into_inner()) {
+                    top_down(cl, &mut variants);
+                }
+                if let Some(a) = level(l.approach.into_inner()) {
+                    side(a, &mut variants);
+                }
+                side(radial, &mut variants);
+            }
+            Some(axis) => {
+                if let Some(cl) = level(axis.cross(&Vector3::z())) {
+                    top_down(cl, &mut variants);
+                }
+            }
+            None => {
+                if let (true, Some(cl)) =
+                    (l.approach.dot(&down) > 0.7, level(l.closing.into_inner()))
+                {
+                    top_down(cl, &mut variants);
+                } else {
+                    variants.push((l.approach.into_inner(), l.closing.into_inner()));
+                }
+            }
+        }
+        for (pref, (a, cl)) in variants.into_iter().enumerate() {
+            let a = a.normalize();
+            let cl = cl - a * cl.dot(&a);
+            if cl.norm() < 1e-3 {
+                continue;
+            }
+            let cl = cl.normalize();
+            // Keep the fingertips (and, from the side, the finger edges) off the support.
+            let tip_drop = half_len * a.dot(&down).max(0.0)
+                + g.finger_width / 2.0 * (1.0 - a.dot(&down).max(0.0));
+            let lowest = Point3::new(c.x, c.y, c.z.max(support + tip_drop + TIP_CLEARANCE));
+            // Grasp shallower if the hand would hit something at full
+            // depth, as long as the part stays between the fingers.
+            let shallowest = (half_len - l.radius).max(0.0);
+            let depth = (0..=12)
+                .map(|i| i as f64 * 0.005)
+                .filter(|&d| d <= shallowest)
+                .find(|&d| {
+                    let p = lowest - a * d;
+                    !hand_collides(sim, &p, &a, &cl, width, g, standoff)
+                });
+            let Some(d) = depth else {
+                continue;
+            };
+            out.push((
+                pref,
+                k,
+                GraspTarget {
+                    position: lowest - a * d,
+                    approach: Unit::new_normalize(a),
+                    closing: Some(Unit::new_normalize(cl)),
+                },
+            ));
+        }
+    }
+    out.sort_by_key(|x| x.0);
+    out.into_iter().map(|(_, k, t)| (k, t)).collect()
+}
+
+/// The opening the hand approaches a part of `width` with.
+fn approach_opening(width: f64, g: &kinematics::GripperConfig) -> f64 {
+    (width + 0.02).min(g.max_opening)
+}
+
+/// Whether the open fingers or the palm, moving in along `a` from the
+/// stand-off to the grasp at `p`, would pass through anything in the world
+/// (the object's convex pieces as the physics has them, fixtures, other
+/// objects).
+#[allow(clippy::too_many_arguments)]
+fn hand_collides(
+    sim: &Sim,
+    p: &Point3<f64>,
+    a: &Vector3<f64>,
+    c: &Vector3<f64>,
+    width: f64,
+    g: &kinematics::GripperConfig,
+    standoff: f64,
+) -> bool {
+    use rapier3d::parry::query::intersection_test;
+    use rapier3d::parry::shape::Cuboid;
+    let lat = a.cross(c);
+    let rot = ::nalgebra::UnitQuaternion::from_rotation_matrix(
+        &::nalgebra::Rotation3::from_matrix_unchecked(::nalgebra::Matrix3::from_columns(&[
+            *c, lat, *a,
+        ])),
+    );
+    let frame = Isometry3::from_parts(::nalgebra::Translation3::from(p.coords), rot);
+    let o = approach_opening(width, g) / 2.0;
+    let half_len = g.finger_length / 2.0;
+    let t = g.finger_thickness;
+    let spread = g.finger_spacing.unwrap_or(0.0) / 2.0 + g.finger_width / 2.0;
+    // (centre in the grasp frame, half extents)
+    let mut boxes = vec![];
+    for side in [-1.0, 1.0] {
+        boxes.push((
+            Vector3::new(side * (o + t / 2.0), 0.0, -standoff / 2.0),
+            Vector3::new(t / 2.0, spread, half_len + standoff / 2.0),
+        ));
+    }
+    boxes.push((
+        Vector3::new(0.0, 0.0, -half_len - 0.006 - standoff / 2.0),
+        Vector3::new(o + t, spread, 0.006 + standoff / 2.0),
+    ));
+    let world = &sim.world.physics;
+    world.colliders.iter().any(|(_, col)| {
+        if col
+            .collision_groups()
+            .memberships
+            .contains(crate::world::GROUP_ARM)
+        {
+            return false;
+        }
+        boxes.iter().any(|(centre, he)| {
+            let pose = frame * Isometry3::translation(centre.x, centre.y, centre.z);
+            let cub = Cuboid::new(crate::convert::vector(he));
+            intersection_test(
+                &crate::convert::pose(&pose),
+                &cub,
+                col.position(),
+                col.shape(),
+            )
+            .is_ok_and(|r| r.intersecting)
+        })
+    })
+}
+
+fn lowest_z(model: &objects::ObjectModel, pose: &Isometry3<f64>) -> f64 {
+    model
+        .parts
+        .iter()
+        .flat_map(|p| p.mesh.positions().iter().map(|v| (pose * v).z))
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn ik_options() -> IkOptions {
+    IkOptions {
+        position_tolerance: 2e-3,
+        angle_tolerance: 0.03,
+        ..IkOptions::default()
+    }
+}
+
+/// The first candidate whose pre-grasp, grasp and lift poses the arm can
+/// reach within its limits.
+pub fn plan(sim: &Sim, options: &PickOptions) -> Result<GraspPlan, SimError> {
+    let robot = sim.robot();
+    let q0 = sim.joint_positions();
+    let mut last_err = None;
+    let g = &robot.config().gripper;
+    for (label, target) in candidates(sim, options.standoff) {
+        let width = 2.0 * sim.world.objects[0].model.grasps[label].radius;
+        let pre = GraspTarget {
+            position: target.position - target.approach.into_inner() * options.standoff,
+            ..target
+        };
+        let pregrasp = match robot.ik(&pre, &q0, &ik_options()) {
+            Ok(s) => s.q,
+            Err(e) => {
+                last_err = Some(e);
+                continue;
+            }
+        };
+        let grasp = match robot.ik(&target, &pregrasp, &ik_options()) {
+            Ok(s) => s.q,
+            Err(e) => {
+                last_err = Some(e);
+                continue;
+            }
+        };
+        // Lifted: straight up; if the hand cannot keep its approach that
+        // high (a 5-dof arm's workspace is small), tilt it towards level.
+        let up = target.position + Vector3::z() * options.lift;
+        let mut lifted = None;
+        for tilt in 0..=6 {
+            let s = tilt as f64 / 6.0;
+            let level = Vector3::new(target.approach.x, target.approach.y, 0.0);
+            let level = if level.norm() > 1e-6 {
+                level.normalize()
+            } else {
+                Vector3::new(up.x, up.y, 0.0).normalize()
+            };
+            let a = target.approach.into_inner() * (1.0 - s) + level * s;
+            let t = GraspTarget {
+                position: up,
+                approach: Unit::new_normalize(a),
+                closing: None,
+            };
+            if let Ok(sol) = robot.ik(&t, &grasp, &ik_options()) {
+                lifted = Some(sol.q);
+                break;
+            }
+        }
+        let Some(lifted) = lifted else {
+            continue;
+        };
+        return Ok(GraspPlan {
+            label,
+            target,
+            pregrasp,
+            grasp,
+            lifted,
+            opening: approach_opening(width, g),
+        });
+    }
+    Err(match last_err {
+        Some(e) => SimError::Ik(e),
+        None => SimError::BadOption(format!(
+            "{}: no grasp label of {} both fits between the fingers (at most {} m) and leaves the hand a way in that does not pass through the object or its surroundings",
+            robot.name(),
+            sim.world.objects[0].model.name,
+            g.max_opening
+        )),
+    })
+}
+
+/// Sends a joint move to `to` (cubic segments through `via`) and steps
+/// until the arm reports it done or faults.
+pub fn move_through(
+    sim: &mut Sim,
+    plan_id: i64,
+    path: &[Vec<f64>],
+    obs: &mut dyn FnMut(&Sim),
+) -> Result<(), String> {
+    let robot = sim.robot().clone();
+    for (k, to) in path.iter().enumerate() {
+        // From where the arm is, as a planner reading the arm's status would.
+        let from = sim.joint_positions();
+        let d = trajectory::min_duration(&robot, &from, to) * 1.2;
+        let msg = trajectory::straight_line(
+            &robot,
+            plan_id * 100 + k as i64,
+            sim.utime(),
+            &from,
+            to,
+            d,
+            8,
+        );
+        sim.command_trajectory(&msg)?;
+        let deadline = sim.time() + d + 2.0;
+        while sim.state() == arm_status_t::STATE_MOVING && sim.time() < deadline {
+            sim.step();
+            obs(sim);
+        }
+        if sim.state() == arm_status_t::STATE_FAULT {
+            return Err(sim.fault_message().to_string());
+        }
+    }
+    // Let the servos settle on the last point.
+    run_for(sim, 0.2, obs);
+    Ok(())
+}
+
+/// Sends a gripper command and waits `seconds`.
+pub fn gripper(
+    sim: &mut Sim,
+    opening: f64,
+    force: f64,
+    seconds: f64,
+    obs: &mut dyn FnMut(&Sim),
+) -> Result<(), String> {
+    let msg = gripper_command_t {
+        utime: sim.utime(),
+        robot: sim.robot().name().to_string(),
+        opening,
+        max_force: force,
+    };
+    sim.command_gripper(&msg)?;
+    run_for(sim, seconds, obs);
+    Ok(())
+}
+
+fn run_for(sim: &mut Sim, seconds: f64, obs: &mut dyn FnMut(&Sim)) {
+    let n = (seconds / sim.dt()).round().max(0.0) as u64;
+    for _ in 0..n {
+        sim.step();
+        obs(sim);
+    }
+}
+
+/// Joint-space waypoints from `a` to `b` through the IK of points on the
+/// straight Cartesian line between the tool poses, so the hand moves
+/// (nearly) straight, e.g. down onto the object.
+fn cartesian_path(
+    sim: &Sim,
+    target: &GraspTarget,
+    from: &[f64],
+    to: &[f64],
+    n: usize,
+) -> Vec<Vec<f64>> {
+    let robot = sim.robot();
+    let (Ok(pa), Ok(pb)) = (robot.tool_pose(from), robot.tool_pose(to)) else {
+        return vec![to.to_vec()];
+    };
+    let mut out = Vec::new();
+    let mut seed = from.to_vec();
+    for k in 1..n {
+        let s = k as f64 / n as f64;
+        let p = pa.translation.vector.lerp(&pb.translation.vector, s);
+        let t = GraspTarget {
+            position: Point3::from(p),
+            ..*target
+        };
+        match robot.ik(&t, &seed, &ik_options()) {
+            Ok(sol) if max_step(&sol.q, &seed) < 0.5 => {
+                seed = sol.q.clone();
+                out.push(sol.q);
+            }
+            _ => {}
+        }
+    }
+    out.push(to.to_vec());
+    out
+}
+
+fn max_step(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Plans and runs a whole pick in-process and judges it.
+pub fn run_pick(sim: &mut Sim, options: &PickOptions) -> PickReport {
+    run_pick_observed(sim, options, &mut |_| {})
+}
+
+/// [`run_pick`], calling `obs` after every step (to record frames).
+pub fn run_pick_observed(
+    sim: &mut Sim,
+    options: &PickOptions,
+    obs: &mut dyn FnMut(&Sim),
+) -> PickReport {
+    let start = sim.time();
+    let robot = sim.robot().clone();
+    let g = robot.config().gripper.clone();
+    let mut report = PickReport {
+        robot: robot.name().to_string(),
+        object: sim.world.objects[0].model.name.clone(),
+        plan: None,
+        lifted_by: 0.0,
+        held_at: 0.0,
+        slip_m: 0.0,
+        slip_deg: 0.0,
+        in_hand_at_end: false,
+        success: false,
+        reason: String::new(),
+        sim_time: 0.0,
+    };
+    let z0 = sim.object_pose(0).map_or(0.0, |p| p.translation.z);
+    let plan = match plan(sim, options) {
+        Ok(p) => p,
+        Err(e) => {
+            report.reason = format!("no grasp: {e}");
+            return report;
+        }
+    };
+    report.plan = Some(plan.clone());
+    let steps: Result<(), String> = (|| {
+        gripper(sim, plan.opening, g.max_force, 0.1, obs)?;
+        move_through(sim, 1, std::slice::from_ref(&plan.pregrasp), obs)?;
+        let down = cartesian_path(sim, &plan.target, &plan.pregrasp, &plan.grasp, 4);
+        move_through(sim, 2, &down, obs)?;
+        // Close all the way: the fingers stop on the object, squeezing
+        // with the force limit.
+        gripper(sim, 0.0, g.max_force, 1.0, obs)?;
+        let up_target = GraspTarget {
+            closing: None,
+            ..plan.target
+        };
+        let up = cartesian_path(sim, &up_target, &plan.grasp, &plan.lifted, 6);
+        move_through(sim, 3, &up, obs)
+    })();
+    if let Err(e) = steps {
+        report.reason = e;
+        report.sim_time = sim.time() - start;
+        return report;
+    }
+    let Some(p_lift) = sim.object_pose(0) else {
+        report.reason = "object vanished".into();
+        return report;
+    };
+    report.lifted_by = p_lift.translation.z - z0;
+    let rel0 = sim.tool_pose().inverse() * p_lift;
+    // The hold, watching the worst drift.
+    let n = (options.hold / sim.dt()).round() as u64;
+    let mut worst = (0.0f64, 0.0f64);
+    for k in 0..n {
+        sim.step();
+        obs(sim);
+        // Sampled at 20 Hz: drift grows slowly, and this keeps the check cheap.
+        if k % 12 == 0 || k + 1 == n {
+            if let Some(p) = sim.object_pose(0) {
+                let rel = sim.tool_pose().inverse() * p;
+                let d = (rel.translation.vector - rel0.translation.vector).norm();
+                let a = rel.rotation.angle_to(&rel0.rotation).to_degrees();
+                worst = (worst.0.max(d), worst.1.max(a));
+            }
+        }
+    }
+    let end = sim.object_pose(0).unwrap_or(p_lift);
+    report.held_at = end.translation.z - z0;
+    report.slip_m = worst.0;
+    report.slip_deg = worst.1;
+    report.in_hand_at_end = sim.in_hand(0);
+    report.sim_time = sim.time() - start;
+    report.success = if report.lifted_by < options.min_lift {
+        report.reason = format!(
+            "lifted by only {:.3} m (needs {:.2} m)",
+            report.lifted_by, options.min_lift
+        );
+        false
+    } else if report.held_at < options.min_lift || report.slip_m > options.max_slip {
+        report.reason = format!(
+            "not held: {:.3} m above the start after the hold, slipped {:.1} mm",
+            report.held_at,
+            report.slip_m * 1e3
+        );
+        false
+    } else if !report.in_hand_at_end {
+        report.reason = "object left the fingers".into();
+        false
+    } else {
+        true
+    };
+    report
+}
+
+/// Where a scripted pick may put the object, as fractions of the arm's
+/// reach straight ahead: the experimenter places it where the arm can get
+/// at it (a 5-dof arm reaches low side grasps only further out).
+pub const PLACEMENTS: [f64; 4] = [0.55, 0.7, 0.45, 0.8];
+
+/// A simulation of `options` with the object placed at the first of
+/// [`PLACEMENTS`] where a grasp can be planned, and that plan.
+pub fn placed_for_pick(
+    robot: &kinematics::Robot,
+    options: &crate::SimOptions,
+    pick: &PickOptions,
+) -> Result<(Sim, GraspPlan), SimError> {
+    let reach = crate::world::reach(robot);
+    let mut last = None;
+    for f in PLACEMENTS {
+        let mut o = options.clone();
+        o.world.object_xy = Some([f * reach, 0.0]);
+        let sim = Sim::new(robot.clone(), o)?;
+        match plan(&sim, pick) {
+            Ok(p) => return Ok((sim, p)),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(last.unwrap_or_else(|| SimError::BadOption("no placement tried".into())))
+}

@@ -1,0 +1,553 @@
+//! The physical world: the table from the robot config, scene fixtures
+//! (boxes to raise objects, a dishwasher rack), the objects as dynamic
+//! bodies from their convex decompositions, and the arm.
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use ::nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use kinematics::Robot;
+use objects::physics::DecompositionParams;
+use objects::{ObjectClass, ObjectModel};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier3d::prelude::*;
+
+use crate::arm::Arm;
+use crate::convert;
+use crate::SimError;
+
+/// Collision groups: the arm, the static world, objects.
+pub const GROUP_ARM: Group = Group::GROUP_1;
+pub const GROUP_STATIC: Group = Group::GROUP_2;
+pub const GROUP_OBJECT: Group = Group::GROUP_3;
+
+/// Object friction (ceramic, plastic, wood on rubber pads average out to
+/// about this with the finger pads' 1.2).
+pub const OBJECT_FRICTION: f32 = 0.6;
+const STATIC_FRICTION: f32 = 0.6;
+/// Natural frequency of the contact springs, Hz.
+const CONTACT_HZ: f32 = 240.0;
+
+/// Render ids: the objects get 2.. in order, fixtures 50.., the arm 100..
+pub const TABLE_ID: u32 = 1;
+pub const FIRST_OBJECT_ID: u32 = 2;
+pub const FIRST_FIXTURE_ID: u32 = 50;
+pub const ARM_ID: u32 = 100;
+
+/// Which object to put in the scene.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ObjectSpec {
+    /// A procedural class, instance drawn from the scene seed.
+    Class(ObjectClass),
+    /// A user mesh (OBJ or STL, with an optional JSON sidecar).
+    File(PathBuf),
+}
+
+impl FromStr for ObjectSpec {
+    type Err = SimError;
+
+    /// A class name, or a path ending in .obj or .stl.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if let Ok(c) = s.parse::<ObjectClass>() {
+            return Ok(ObjectSpec::Class(c));
+        }
+        let lower = s.to_ascii_lowercase();
+        if lower.ends_with(".obj") || lower.ends_with(".stl") {
+            return Ok(ObjectSpec::File(PathBuf::from(s)));
+        }
+        Err(SimError::UnknownObject {
+            name: s.to_string(),
+            known: ObjectClass::ALL
+                .iter()
+                .map(|c| c.name())
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
+    }
+}
+
+impl ObjectSpec {
+    /// The model: a class instance for `seed`, or the file.
+    pub fn model(&self, seed: u64) -> Result<ObjectModel, SimError> {
+        match self {
+            ObjectSpec::Class(c) => Ok(c.sample_seeded(seed)),
+            ObjectSpec::File(p) => objects::load_model(p).map_err(|e| SimError::Object {
+                name: p.display().to_string(),
+                message: e.to_string(),
+            }),
+        }
+    }
+
+    pub fn name(&self) -> String {
+        match self {
+            ObjectSpec::Class(c) => c.name().to_string(),
+            ObjectSpec::File(p) => p.display().to_string(),
+        }
+    }
+}
+
+/// The scenes of the paper's experiments.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SceneKind {
+    /// One object on the table (Sec. 6.1, 6.5).
+    Table,
+    /// The object raised on a box (Sec. 6.2).
+    Boxes,
+    /// A dishwasher rack with the object among other items (Sec. 6.3).
+    Dishwasher,
+}
+
+impl SceneKind {
+    pub const ALL: [SceneKind; 3] = [SceneKind::Table, SceneKind::Boxes, SceneKind::Dishwasher];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            SceneKind::Table => "table",
+            SceneKind::Boxes => "boxes",
+            SceneKind::Dishwasher => "dishwasher",
+        }
+    }
+}
+
+impl FromStr for SceneKind {
+    type Err = SimError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        SceneKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s.trim().to_ascii_lowercase())
+            .ok_or_else(|| SimError::UnknownScene(s.to_string()))
+    }
+}
+
+/// A static box in the world (a box under the object, a rack bar).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fixture {
+    pub id: u32,
+    /// Box centre and orientation in the base frame.
+    pub pose: Isometry3<f64>,
+    pub half_extents: Vector3<f64>,
+    /// Wire (thin metal bar) rather than cardboard, for rendering.
+    pub wire: bool,
+}
+
+/// An object in the world.
+#[derive(Debug, Clone)]
+pub struct SimObject {
+    pub model: ObjectModel,
+    pub body: RigidBodyHandle,
+    pub render_id: u32,
+    pub mass: f64,
+}
+
+/// Everything rapier steps.
+pub struct Physics {
+    pub bodies: RigidBodySet,
+    pub colliders: ColliderSet,
+    pub impulse_joints: ImpulseJointSet,
+    pub multibodies: MultibodyJointSet,
+    pub islands: IslandManager,
+    pub broad_phase: BroadPhaseBvh,
+    pub narrow_phase: NarrowPhase,
+    pub ccd: CCDSolver,
+    pub soft_bodies: SoftBodySet,
+    pub pipeline: PhysicsPipeline,
+    pub params: IntegrationParameters,
+    pub gravity: Vector,
+}
+
+impl Physics {
+    pub fn new(dt: f64, solver_iterations: usize) -> Self {
+        let params = IntegrationParameters {
+            dt: dt as f32,
+            num_solver_iterations: solver_iterations,
+            // Table-top objects are centimetres across: rapier's tolerances
+            // (allowed penetration, prediction distance) scale with this,
+            // and at the default metre scale small objects rock forever.
+            length_unit: 0.1,
+            // Recycling keeps contact points while a pair moves less than
+            // a few length units: stale contacts on a moving grasp.
+            contact_recycling: false,
+            // Contacts are springs scaled by the bodies' masses; at the
+            // default 30 Hz a 20 N squeeze sinks light fingers centimetres
+            // into an object. Stiffer, still stable at the solver's substeps.
+            contact_softness: SpringCoefficients::new(CONTACT_HZ, 10.0),
+            static_contact_softness: SpringCoefficients::new(CONTACT_HZ, 10.0),
+            ..IntegrationParameters::default()
+        };
+        Self {
+            bodies: RigidBodySet::new(),
+            colliders: ColliderSet::new(),
+            impulse_joints: ImpulseJointSet::new(),
+            multibodies: MultibodyJointSet::new(),
+            islands: IslandManager::new(),
+            broad_phase: BroadPhaseBvh::new(),
+            narrow_phase: NarrowPhase::new(),
+            ccd: CCDSolver::new(),
+            soft_bodies: SoftBodySet::new(),
+            pipeline: PhysicsPipeline::new(),
+            params,
+            gravity: Vector::new(0.0, 0.0, -9.81),
+        }
+    }
+
+    pub fn step(&mut self) {
+        self.pipeline.step(
+            self.gravity,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibodies,
+            &mut self.soft_bodies,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+    }
+
+    pub fn pose(&self, h: RigidBodyHandle) -> Isometry3<f64> {
+        self.bodies
+            .get(h)
+            .map_or(Isometry3::identity(), |b| convert::to_pose(b.position()))
+    }
+}
+
+/// How to build a world.
+#[derive(Debug, Clone)]
+pub struct WorldOptions {
+    pub scene: SceneKind,
+    pub object: ObjectSpec,
+    /// Seeds the object instance, its pose and the scene's layout.
+    pub seed: u64,
+    pub dt: f64,
+    pub solver_iterations: usize,
+    pub decomposition: DecompositionParams,
+    pub cache_dir: PathBuf,
+    /// Where the target object goes (base frame x, y); `None` derives it
+    /// from the arm's reach.
+    pub object_xy: Option<[f64; 2]>,
+}
+
+impl WorldOptions {
+    pub fn new(scene: SceneKind, object: ObjectSpec, seed: u64) -> Self {
+        Self {
+            scene,
+            object,
+            seed,
+            dt: 1.0 / 240.0,
+            solver_iterations: 4,
+            // Coarser than the default: physics needs the outline, not the
+            // detail, and a coarse decomposition is quicker to make and step.
+            decomposition: DecompositionParams {
+                resolution: 48,
+                concavity: 0.01,
+                max_convex_hulls: 16,
+            },
+            cache_dir: objects::physics::default_cache_dir(),
+            object_xy: None,
+        }
+    }
+}
+
+/// The built world.
+pub struct World {
+    pub physics: Physics,
+    pub arm: Arm,
+    pub objects: Vec<SimObject>,
+    pub fixtures: Vec<Fixture>,
+}
+
+/// The arm's reach from the shoulder: the lengths of the DH rows after the
+/// first plus the tool offset.
+pub fn reach(robot: &Robot) -> f64 {
+    let c = robot.config();
+    let rows: f64 = c
+        .joints
+        .iter()
+        .skip(1)
+        .map(|j| j.dh.a.abs() + j.dh.d.abs())
+        .sum();
+    rows + Vector3::from(c.tool.xyz).norm()
+}
+
+/// Where the target object goes by default: straight ahead at a bit over
+/// half the reach, where a top-down grasp leaves the arm room to bend.
+pub fn default_object_xy(robot: &Robot) -> [f64; 2] {
+    [0.55 * reach(robot), 0.0]
+}
+
+fn static_box(physics: &mut Physics, f: &Fixture) {
+    let he = f.half_extents;
+    let c = ColliderBuilder::cuboid(he.x as f32, he.y as f32, he.z as f32)
+        .position(convert::pose(&f.pose))
+        .friction(STATIC_FRICTION)
+        .collision_groups(InteractionGroups::new(
+            GROUP_STATIC,
+            Group::ALL,
+            InteractionTestMode::And,
+        ))
+        .build();
+    physics.colliders.insert(c);
+}
+
+fn axis_box(id: u32, centre: Vector3<f64>, he: Vector3<f64>, wire: bool) -> Fixture {
+    Fixture {
+        id,
+        pose: Isometry3::from_parts(Translation3::from(centre), UnitQuaternion::identity()),
+        half_extents: he,
+        wire,
+    }
+}
+
+impl World {
+    pub fn build(robot: &Robot, opts: &WorldOptions) -> Result<World, SimError> {
+        if !(opts.dt.is_finite() && opts.dt > 0.0 && opts.dt <= 0.02) {
+            return Err(SimError::BadOption(format!(
+                "time step {} s, expected 0 < dt <= 0.02",
+                opts.dt
+            )));
+        }
+        if opts.solver_iterations == 0 || opts.solver_iterations > 64 {
+            return Err(SimError::BadOption(format!(
+                "{} solver iterations, expected 1..=64",
+                opts.solver_iterations
+            )));
+        }
+        let mut physics = Physics::new(opts.dt, opts.solver_iterations);
+        let t = &robot.config().table;
+        let table = Fixture {
+            id: TABLE_ID,
+            pose: Isometry3::translation(
+                t.centre_xy[0],
+                t.centre_xy[1],
+                t.top_z - t.thickness / 2.0,
+            ),
+            half_extents: Vector3::new(t.size_xy[0] / 2.0, t.size_xy[1] / 2.0, t.thickness / 2.0),
+            wire: false,
+        };
+        static_box(&mut physics, &table);
+
+        let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+        let [x0, y0] = opts.object_xy.unwrap_or_else(|| default_object_xy(robot));
+        let (x, y) = (
+            x0 + rng.gen_range(-0.02..0.02),
+            y0 + rng.gen_range(-0.02..0.02),
+        );
+        let target = opts.object.model(opts.seed)?;
+
+        let mut fixtures = Vec::new();
+        // (model, x, y, support height)
+        let mut placements: Vec<(ObjectModel, f64, f64, f64)> = Vec::new();
+        match opts.scene {
+            SceneKind::Table => placements.push((target, x, y, t.top_z)),
+            SceneKind::Boxes => {
+                let h = rng.gen_range(0.06..0.12);
+                let (lo, hi) = target.bounds();
+                let side = ((hi.x - lo.x).max(hi.y - lo.y) * 0.6).clamp(0.06, 0.14);
+                fixtures.push(axis_box(
+                    FIRST_FIXTURE_ID,
+                    Vector3::new(x, y, t.top_z + h / 2.0),
+                    Vector3::new(side, side, h / 2.0),
+                    false,
+                ));
+                placements.push((target, x, y, t.top_z + h));
+            }
+            SceneKind::Dishwasher => {
+                let floor = t.top_z + 0.03;
+                let (hx, hy, wall_h) = (0.17, 0.24, 0.08);
+                let wire = 0.003;
+                let mut id = FIRST_FIXTURE_ID;
+                let mut add = |c: Vector3<f64>, he: Vector3<f64>| {
+                    fixtures.push(axis_box(id, c, he, true));
+                    id += 1;
+                };
+                // Floor, four walls, and two rows of tines between the slots.
+                add(
+                    Vector3::new(x0, y0, floor - wire),
+                    Vector3::new(hx, hy, wire),
+                );
+                for s in [-1.0, 1.0] {
+                    add(
+                        Vector3::new(x0 + s * hx, y0, floor + wall_h / 2.0),
+                        Vector3::new(wire, hy, wall_h / 2.0),
+                    );
+                    add(
+                        Vector3::new(x0, y0 + s * hy, floor + wall_h / 2.0),
+                        Vector3::new(hx, wire, wall_h / 2.0),
+                    );
+                }
+                for s in [-1.0, 1.0] {
+                    for k in 0..5 {
+                        let tx = x0 - hx + (k as f64 + 0.5) * (2.0 * hx / 5.0);
+                        add(
+                            Vector3::new(tx, y0 + s * 0.08, floor + 0.025),
+                            Vector3::new(wire, wire, 0.025),
+                        );
+                    }
+                }
+                placements.push((target, x0, y0, floor));
+                // Other items in the outer slots.
+                let others = [ObjectClass::Mug, ObjectClass::Plate, ObjectClass::Bowl];
+                for (k, s) in [-1.0, 1.0].into_iter().enumerate() {
+                    let c = others[rng.gen_range(0..others.len())];
+                    let m = c.sample_seeded(opts.seed.wrapping_add(1000 + k as u64));
+                    placements.push((m, x0, y0 + s * 0.16, floor));
+                }
+            }
+        }
+        for f in &fixtures {
+            static_box(&mut physics, f);
+        }
+
+        let mut objects_out = Vec::new();
+        for (k, (model, px, py, h)) in placements.into_iter().enumerate() {
+            // A small lift so the object drops onto its support instead of
+            // starting in contact with it.
+            let pose = model.random_pose_on_table(&mut rng, px, py, h + 0.002);
+            let o = add_object(
+                &mut physics,
+                model,
+                pose,
+                FIRST_OBJECT_ID + k as u32,
+                &opts.decomposition,
+                &opts.cache_dir,
+            )?;
+            objects_out.push(o);
+        }
+
+        let home = robot.config().driver.home.clone();
+        let arm = Arm::build(
+            robot,
+            &home,
+            &mut physics.bodies,
+            &mut physics.colliders,
+            &mut physics.multibodies,
+        )?;
+        Ok(World {
+            physics,
+            arm,
+            objects: objects_out,
+            fixtures,
+        })
+    }
+}
+
+/// Inserts `model` at `pose` as a dynamic body with the model's mass
+/// properties and a convex decomposition for contact.
+pub fn add_object(
+    physics: &mut Physics,
+    model: ObjectModel,
+    pose: Isometry3<f64>,
+    render_id: u32,
+    params: &DecompositionParams,
+    cache_dir: &Path,
+) -> Result<SimObject, SimError> {
+    let err = |message: String| SimError::Object {
+        name: model.name.clone(),
+        message,
+    };
+    let mp = model.mass_properties().map_err(|e| err(e.to_string()))?;
+    if !(mp.mass.is_finite() && mp.mass > 0.0) {
+        return Err(err(format!(
+            "mass {} kg, expected a positive mass",
+            mp.mass
+        )));
+    }
+    let shape = collision_shape(&model, params, cache_dir).map_err(err)?;
+    let (moments, axes) = mp.principal();
+    let mut axes = axes;
+    if axes.determinant() < 0.0 {
+        axes.set_column(2, &(-axes.column(2)));
+    }
+    let frame = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(axes));
+    let mprops = MassProperties::with_principal_inertia_frame(
+        convert::point(&mp.centre_of_mass),
+        mp.mass as f32,
+        convert::vector(&moments.map(|m| m.max(1e-9))),
+        convert::rotation(&frame),
+    );
+    let body = physics.bodies.insert(
+        RigidBodyBuilder::dynamic()
+            .pose(convert::pose(&pose))
+            .ccd_enabled(true)
+            .build(),
+    );
+    let c = ColliderBuilder::new(shape)
+        .mass_properties(mprops)
+        .friction(OBJECT_FRICTION)
+        .collision_groups(InteractionGroups::new(
+            GROUP_OBJECT,
+            Group::ALL,
+            InteractionTestMode::And,
+        ))
+        .build();
+    physics
+        .colliders
+        .insert_with_parent(c, body, &mut physics.bodies);
+    Ok(SimObject {
+        mass: mp.mass,
+        model,
+        body,
+        render_id,
+    })
+}
+
+/// A part whose solid fills at least this share of its convex hull is
+/// simulated as that hull (a pencil's body, a phone); others are split by
+/// VHACD. Hulls are exact where they apply, and VHACD's voxels are too
+/// coarse for thin parts (a 7 mm pencil across 48 voxels of its length).
+const CONVEX_ENOUGH: f64 = 0.85;
+
+/// The object's contact shape: a compound of per-part convex pieces.
+fn collision_shape(
+    model: &ObjectModel,
+    params: &DecompositionParams,
+    cache_dir: &Path,
+) -> Result<SharedShape, String> {
+    let mut pieces: Vec<(Pose, SharedShape)> = Vec::new();
+    for part in &model.parts {
+        let pts: Vec<Vector> = part.mesh.positions().iter().map(convert::point).collect();
+        let hull = SharedShape::convex_hull(&pts);
+        let solid = objects::physics::mass_properties(&part.mesh, 1.0)
+            .ok()
+            .map(|m| m.volume);
+        if let (Some(h), Some(v)) = (&hull, solid) {
+            let hv = h.mass_properties(1.0).mass() as f64;
+            if hv > 0.0 && v / hv >= CONVEX_ENOUGH {
+                pieces.push((Pose::IDENTITY, h.clone()));
+                continue;
+            }
+        }
+        let decomposed =
+            objects::physics::convex_decomposition_cached(&part.mesh, params, cache_dir)
+                .ok()
+                .and_then(|(d, _)| d.shape());
+        match (decomposed, hull) {
+            (Some(d), _) => pieces.push((Pose::IDENTITY, d)),
+            (None, Some(h)) => pieces.push((Pose::IDENTITY, h)),
+            (None, None) => {
+                return Err(format!(
+                    "part {:?} has no convex shape (degenerate mesh)",
+                    part.name
+                ))
+            }
+        }
+    }
+    if pieces.is_empty() {
+        return Err("the model has no parts".into());
+    }
+    // Flatten nested compounds: parry compounds hold convex shapes.
+    let mut flat = Vec::new();
+    for (pose, shape) in pieces {
+        match shape.as_compound() {
+            Some(c) => flat.extend(c.shapes().iter().map(|(p, s)| (pose * *p, s.clone()))),
+            None => flat.push((pose, shape)),
+        }
+    }
+    Ok(SharedShape::compound(flat))
+}
