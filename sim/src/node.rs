@@ -1,1 +1,354 @@
+//! The simulator as an LCM process: it subscribes to the arm driver's
+//! trajectory and gripper channels, steps the physics, and publishes
+//! `arm_status_t` at the configured rate, each camera's `image_t`, and the
+//! ground truth, on the channels of the robot config. Faults can be
+//! injected for tests: a seeded fraction of published messages dropped,
+//! status delayed, a joint frozen.
 
+use std::collections::VecDeque;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use lcm::{Lcm, Message, Subscription};
+use lcmtypes::stair::{arm_status_t, gripper_command_t, joint_trajectory_t};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::view::{self, View};
+use crate::{Sim, SimError};
+
+/// Faults to inject.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Faults {
+    /// Fraction of published messages silently not sent, 0..1.
+    pub drop_fraction: f64,
+    /// Seeds which messages are dropped.
+    pub drop_seed: u64,
+    /// Status messages go out this many simulated seconds late.
+    pub status_delay: f64,
+    /// Joint (index in config order) that seizes at start.
+    pub freeze_joint: Option<usize>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeOptions {
+    /// Pace the simulation to the wall clock.
+    pub realtime: bool,
+    /// Stop after this many simulated seconds (`None`: until stopped).
+    pub duration: Option<f64>,
+    /// Camera frames per simulated second for each configured camera (0: none).
+    pub camera_rate_hz: f64,
+    /// Ground truth messages per simulated second (0: none).
+    pub ground_truth_rate_hz: f64,
+    /// Write a snapshot PNG every this many simulated seconds into `snapshot_dir`.
+    pub snapshot_every: Option<f64>,
+    pub snapshot_dir: Option<PathBuf>,
+    /// Viewpoint of the snapshots (`None`: [`View::default_for`]).
+    pub snapshot_view: Option<View>,
+    pub faults: Faults,
+}
+
+impl Default for NodeOptions {
+    fn default() -> Self {
+        Self {
+            realtime: false,
+            duration: None,
+            camera_rate_hz: 5.0,
+            ground_truth_rate_hz: 50.0,
+            snapshot_every: None,
+            snapshot_dir: None,
+            snapshot_view: None,
+            faults: Faults::default(),
+        }
+    }
+}
+
+impl NodeOptions {
+    fn validate(&self) -> Result<(), SimError> {
+        let bad = |s: String| Err(SimError::BadOption(s));
+        let f = &self.faults;
+        if !(0.0..=1.0).contains(&f.drop_fraction) {
+            return bad(format!(
+                "drop fraction {}, expected a value in 0..1",
+                f.drop_fraction
+            ));
+        }
+        if !(f.status_delay.is_finite() && f.status_delay >= 0.0) {
+            return bad(format!(
+                "status delay {} s, expected a finite value >= 0",
+                f.status_delay
+            ));
+        }
+        for (name, v) in [
+            ("camera rate", self.camera_rate_hz),
+            ("ground truth rate", self.ground_truth_rate_hz),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(format!("{name} {v} Hz, expected a finite value >= 0"));
+            }
+        }
+        if let Some(d) = self.duration {
+            if !(d.is_finite() && d >= 0.0) {
+                return bad(format!("duration {d} s, expected a finite value >= 0"));
+            }
+        }
+        if let Some(s) = self.snapshot_every {
+            if !(s.is_finite() && s > 0.0) {
+                return bad(format!(
+                    "snapshot interval {s} s, expected a finite value > 0"
+                ));
+            }
+            if self.snapshot_dir.is_none() {
+                return bad("snapshots need a directory (--snapshot-dir)".into());
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunSummary {
+    pub sim_time: f64,
+    pub wall_time: f64,
+    pub steps: u64,
+    pub published: u64,
+    pub dropped: u64,
+    pub trajectories: u64,
+    pub rejected: u64,
+    pub gripper_commands: u64,
+    pub snapshots: u64,
+}
+
+/// A periodic event in simulated time.
+#[derive(Debug, Clone, Copy)]
+struct Every {
+    period: f64,
+    next: f64,
+}
+
+impl Every {
+    fn new(rate_hz: f64) -> Option<Every> {
+        (rate_hz > 0.0).then(|| Every {
+            period: 1.0 / rate_hz,
+            next: 0.0,
+        })
+    }
+
+    fn due(&mut self, t: f64) -> bool {
+        // Half a step of slack so float accumulation never skips a beat.
+        if t + 1e-9 >= self.next {
+            self.next += self.period;
+            if self.next <= t {
+                self.next = t + self.period;
+            }
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// The simulator process over an LCM instance.
+pub struct SimNode<'a> {
+    sim: Sim,
+    lcm: &'a Lcm,
+    options: NodeOptions,
+    trajectories: Subscription<joint_trajectory_t>,
+    grippers: Subscription<gripper_command_t>,
+    status: Every,
+    cameras: Option<Every>,
+    truth: Option<Every>,
+    snapshots: Option<Every>,
+    delayed: VecDeque<(f64, arm_status_t)>,
+    drops: ChaCha8Rng,
+    frames: u64,
+    summary: RunSummary,
+}
+
+impl<'a> SimNode<'a> {
+    pub fn new(sim: Sim, lcm: &'a Lcm, options: NodeOptions) -> Result<SimNode<'a>, SimError> {
+        options.validate()?;
+        let mut sim = sim;
+        let ch = sim.robot().config().channels.clone();
+        let rate = sim.robot().config().driver.status_rate_hz;
+        let trajectories = lcm.subscribe(&regex_literal(&ch.joint_trajectory), 16)?;
+        let grippers = lcm.subscribe(&regex_literal(&ch.gripper_command), 16)?;
+        if let Some(j) = options.faults.freeze_joint {
+            sim.freeze_joint(j)?;
+        }
+        if let Some(dir) = &options.snapshot_dir {
+            std::fs::create_dir_all(dir).map_err(|e| SimError::Io {
+                path: dir.display().to_string(),
+                message: e.to_string(),
+            })?;
+        }
+        Ok(SimNode {
+            status: Every::new(rate).ok_or_else(|| {
+                SimError::BadOption(format!("status rate {rate} Hz, expected > 0"))
+            })?,
+            cameras: Every::new(options.camera_rate_hz),
+            truth: Every::new(options.ground_truth_rate_hz),
+            snapshots: options.snapshot_every.and_then(|s| Every::new(1.0 / s)),
+            drops: ChaCha8Rng::seed_from_u64(options.faults.drop_seed),
+            sim,
+            lcm,
+            options,
+            trajectories,
+            grippers,
+            delayed: VecDeque::new(),
+            frames: 0,
+            summary: RunSummary::default(),
+        })
+    }
+
+    pub fn sim(&self) -> &Sim {
+        &self.sim
+    }
+
+    pub fn sim_mut(&mut self) -> &mut Sim {
+        &mut self.sim
+    }
+
+    pub fn into_sim(self) -> Sim {
+        self.sim
+    }
+
+    pub fn summary(&self) -> &RunSummary {
+        &self.summary
+    }
+
+    /// Takes whatever commands have arrived.
+    pub fn poll(&mut self) -> Result<(), SimError> {
+        while self.lcm.handle_timeout(Duration::ZERO)? {}
+        while let Some(r) = self.trajectories.try_recv() {
+            self.summary.trajectories += 1;
+            let outcome = match r {
+                Ok(m) => self.sim.command_trajectory(&m.message).map_err(|_| ()),
+                Err(e) => {
+                    // A driver cannot execute what it cannot read: stop.
+                    let msg = format!("malformed joint_trajectory_t: {e}");
+                    self.sim.fault(msg);
+                    Err(())
+                }
+            };
+            if outcome.is_err() {
+                self.summary.rejected += 1;
+            }
+        }
+        while let Some(r) = self.grippers.try_recv() {
+            self.summary.gripper_commands += 1;
+            match r {
+                Ok(m) => {
+                    if let Err(e) = self.sim.command_gripper(&m.message) {
+                        tracing::warn!(error = %e, "gripper command refused");
+                    }
+                }
+                Err(e) => tracing::warn!(error = %e, "malformed gripper_command_t"),
+            }
+        }
+        Ok(())
+    }
+
+    fn publish<T: Message>(&mut self, channel: &str, msg: &T) -> Result<(), SimError> {
+        let f = self.options.faults.drop_fraction;
+        // Always draw, so which messages drop does not depend on timing.
+        let roll: f64 = self.drops.gen();
+        if f > 0.0 && roll < f {
+            self.summary.dropped += 1;
+            return Ok(());
+        }
+        self.lcm.publish(channel, msg)?;
+        self.summary.published += 1;
+        Ok(())
+    }
+
+    /// Publishes whatever is due at the current simulated time.
+    pub fn publish_due(&mut self) -> Result<(), SimError> {
+        let t = self.sim.time();
+        let cfg = self.sim.robot().config().clone();
+        if self.status.due(t) {
+            let s = self.sim.status();
+            self.delayed
+                .push_back((t + self.options.faults.status_delay, s));
+        }
+        while self.delayed.front().is_some_and(|(at, _)| *at <= t + 1e-9) {
+            if let Some((_, s)) = self.delayed.pop_front() {
+                self.publish(&cfg.channels.arm_status, &s)?;
+            }
+        }
+        if self.truth.as_mut().is_some_and(|e| e.due(t)) {
+            let g = self.sim.ground_truth();
+            self.publish(&cfg.channels.ground_truth, &g)?;
+        }
+        if self.cameras.as_mut().is_some_and(|e| e.due(t)) {
+            self.frames += 1;
+            for cam in &cfg.cameras {
+                for img in view::camera_images(&self.sim, cam, self.frames)? {
+                    self.publish(&cam.channel, &img)?;
+                }
+            }
+        }
+        if self.snapshots.as_mut().is_some_and(|e| e.due(t)) {
+            if let Some(dir) = self.options.snapshot_dir.clone() {
+                let v = self
+                    .options
+                    .snapshot_view
+                    .unwrap_or_else(|| View::default_for(&self.sim));
+                let img = view::snapshot(&self.sim, &v, &view::snapshot_options(0))?;
+                let path = dir.join(format!("snapshot_{:08.3}.png", t));
+                view::save_png(&img, &path)?;
+                self.summary.snapshots += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// One cycle: take commands, step, publish what is due.
+    pub fn step(&mut self) -> Result<(), SimError> {
+        self.poll()?;
+        self.sim.step();
+        self.summary.steps += 1;
+        self.publish_due()
+    }
+
+    /// Runs until `duration` (if set) or until `stop` is raised. Paced to
+    /// the wall clock with `realtime`, as fast as it goes otherwise.
+    pub fn run(&mut self, stop: &AtomicBool) -> Result<RunSummary, SimError> {
+        let start = Instant::now();
+        let t0 = self.sim.time();
+        self.publish_due()?;
+        while !stop.load(Ordering::Relaxed) {
+            if let Some(d) = self.options.duration {
+                if self.sim.time() - t0 >= d - 1e-9 {
+                    break;
+                }
+            }
+            self.step()?;
+            if self.options.realtime {
+                let ahead = (self.sim.time() - t0) - start.elapsed().as_secs_f64();
+                if ahead > 0.0 {
+                    // Wait for commands while ahead of the clock.
+                    self.lcm
+                        .handle_timeout(Duration::from_secs_f64(ahead.min(0.05)))?;
+                }
+            }
+        }
+        self.summary.sim_time = self.sim.time() - t0;
+        self.summary.wall_time = start.elapsed().as_secs_f64();
+        Ok(self.summary.clone())
+    }
+}
+
+/// LCM subscribes by regex: a channel name taken literally.
+fn regex_literal(channel: &str) -> String {
+    let mut s = String::with_capacity(channel.len() * 2);
+    for c in channel.chars() {
+        if !c.is_ascii_alphanumeric() && c != '_' {
+            s.push('\\');
+        }
+        s.push(c);
+    }
+    s
+}

@@ -12,6 +12,9 @@ use lcmtypes::stair::{arm_status_t, gripper_command_t};
 use crate::trajectory;
 use crate::{Sim, SimError};
 
+/// How much finger must reach past a part for a grasp to hold it, metres.
+pub const MIN_COVER: f64 = 0.006;
+
 /// Fingertips stop this far above the surface the object rests on, metres.
 pub const TIP_CLEARANCE: f64 = 0.001;
 
@@ -37,7 +40,7 @@ impl Default for PickOptions {
         Self {
             // A little over the paper's 0.3 m, so that an object hanging from
             // its handle still rises by the required height.
-            lift: 0.32,
+            lift: 0.35,
             hold: 30.0,
             standoff: 0.1,
             min_lift: 0.25,
@@ -155,6 +158,16 @@ pub fn candidates(sim: &Sim, standoff: f64) -> Vec<(usize, GraspTarget)> {
                 }
             }
         }
+        // A three-finger hand is not symmetric: try the lone finger on
+        // either side of the part.
+        let signs: &[f64] = match g.kind {
+            kinematics::GripperKind::ParallelPlate => &[1.0],
+            kinematics::GripperKind::ThreeFinger => &[1.0, -1.0],
+        };
+        let variants: Vec<_> = variants
+            .into_iter()
+            .flat_map(|(a, cl)| signs.iter().map(move |&s| (a, cl * s)))
+            .collect();
         for (pref, (a, cl)) in variants.into_iter().enumerate() {
             let a = a.normalize();
             let cl = cl - a * cl.dot(&a);
@@ -168,7 +181,8 @@ pub fn candidates(sim: &Sim, standoff: f64) -> Vec<(usize, GraspTarget)> {
             let lowest = Point3::new(c.x, c.y, c.z.max(support + tip_drop + TIP_CLEARANCE));
             // Grasp shallower if the hand would hit something at full
             // depth, as long as the part stays between the fingers.
-            let shallowest = (half_len - l.radius).max(0.0);
+            // ... and covered by at least MIN_COVER of finger.
+            let shallowest = (half_len - l.radius - MIN_COVER).max(0.0);
             let depth = (0..=12)
                 .map(|i| i as f64 * 0.005)
                 .filter(|&d| d <= shallowest)
@@ -192,6 +206,19 @@ pub fn candidates(sim: &Sim, standoff: f64) -> Vec<(usize, GraspTarget)> {
     }
     out.sort_by_key(|x| x.0);
     out.into_iter().map(|(_, k, t)| (k, t)).collect()
+}
+
+/// (side along the closing axis, lateral offset) of each finger, as in
+/// [`crate::arm::Arm`]: the parallel plates face each other, a three-finger
+/// hand's lone finger faces the pair.
+pub fn finger_layout(g: &kinematics::GripperConfig) -> Vec<(f64, f64)> {
+    match g.kind {
+        kinematics::GripperKind::ParallelPlate => vec![(1.0, 0.0), (-1.0, 0.0)],
+        kinematics::GripperKind::ThreeFinger => {
+            let s = g.finger_spacing.unwrap_or(g.finger_width * 2.0) / 2.0;
+            vec![(1.0, 0.0), (-1.0, s), (-1.0, -s)]
+        }
+    }
 }
 
 /// The opening the hand approaches a part of `width` with.
@@ -226,12 +253,13 @@ fn hand_collides(
     let half_len = g.finger_length / 2.0;
     let t = g.finger_thickness;
     let spread = g.finger_spacing.unwrap_or(0.0) / 2.0 + g.finger_width / 2.0;
-    // (centre in the grasp frame, half extents)
+    // (centre in the grasp frame, half extents): each finger swept from
+    // the stand-off to the grasp, and the palm behind them.
     let mut boxes = vec![];
-    for side in [-1.0, 1.0] {
+    for (side, lateral) in finger_layout(g) {
         boxes.push((
-            Vector3::new(side * (o + t / 2.0), 0.0, -standoff / 2.0),
-            Vector3::new(t / 2.0, spread, half_len + standoff / 2.0),
+            Vector3::new(side * (o + t / 2.0), lateral, -standoff / 2.0),
+            Vector3::new(t / 2.0, g.finger_width / 2.0, half_len + standoff / 2.0),
         ));
     }
     boxes.push((
@@ -240,11 +268,8 @@ fn hand_collides(
     ));
     let world = &sim.world.physics;
     world.colliders.iter().any(|(_, col)| {
-        if col
-            .collision_groups()
-            .memberships
-            .contains(crate::world::GROUP_ARM)
-        {
+        let m = col.collision_groups().memberships;
+        if m.is_empty() || m.contains(crate::world::GROUP_ARM) {
             return false;
         }
         boxes.iter().any(|(centre, he)| {
@@ -277,6 +302,44 @@ fn ik_options() -> IkOptions {
     }
 }
 
+/// IK for `target` with the fingers' closing axis pointing the requested way
+/// (the IK treats its sign as free; a three-finger hand's is not). `None`
+/// when only the wrong sign is reachable.
+fn solve_signed(
+    robot: &kinematics::Robot,
+    target: &GraspTarget,
+    seed: &[f64],
+) -> Result<Option<Vec<f64>>, kinematics::IkError> {
+    let sol = robot.ik(target, seed, &ik_options())?;
+    let Some(want) = target.closing else {
+        return Ok(Some(sol.q));
+    };
+    let axis = Vector3::from(robot.config().gripper.closing_axis);
+    let signed = |q: &[f64]| {
+        robot
+            .tool_pose(q)
+            .is_ok_and(|t| (t.rotation * axis).dot(&want) > 0.0)
+    };
+    if robot.config().gripper.kind == kinematics::GripperKind::ParallelPlate || signed(&sol.q) {
+        return Ok(Some(sol.q));
+    }
+    // Turn the last joint half a turn (within its limits) and solve again.
+    let j = robot.config().joints.last().map(|j| (j.lower, j.upper));
+    let mut flipped = sol.q.clone();
+    if let (Some(last), Some((lo, hi))) = (flipped.last_mut(), j) {
+        let pi = std::f64::consts::PI;
+        *last = if *last + pi <= hi {
+            *last + pi
+        } else {
+            (*last - pi).max(lo)
+        };
+    }
+    match robot.ik(target, &flipped, &ik_options()) {
+        Ok(s) if signed(&s.q) => Ok(Some(s.q)),
+        _ => Ok(None),
+    }
+}
+
 /// The first candidate whose pre-grasp, grasp and lift poses the arm can
 /// reach within its limits.
 pub fn plan(sim: &Sim, options: &PickOptions) -> Result<GraspPlan, SimError> {
@@ -290,15 +353,17 @@ pub fn plan(sim: &Sim, options: &PickOptions) -> Result<GraspPlan, SimError> {
             position: target.position - target.approach.into_inner() * options.standoff,
             ..target
         };
-        let pregrasp = match robot.ik(&pre, &q0, &ik_options()) {
-            Ok(s) => s.q,
+        let pregrasp = match solve_signed(robot, &pre, &q0) {
+            Ok(Some(q)) => q,
+            Ok(None) => continue,
             Err(e) => {
                 last_err = Some(e);
                 continue;
             }
         };
-        let grasp = match robot.ik(&target, &pregrasp, &ik_options()) {
-            Ok(s) => s.q,
+        let grasp = match solve_signed(robot, &target, &pregrasp) {
+            Ok(Some(q)) => q,
+            Ok(None) => continue,
             Err(e) => {
                 last_err = Some(e);
                 continue;
@@ -359,9 +424,18 @@ pub fn move_through(
     obs: &mut dyn FnMut(&Sim),
 ) -> Result<(), String> {
     let robot = sim.robot().clone();
+    let (lo, hi) = (robot.lower_limits(), robot.upper_limits());
     for (k, to) in path.iter().enumerate() {
-        // From where the arm is, as a planner reading the arm's status would.
-        let from = sim.joint_positions();
+        // From where the arm is, as a planner reading the arm's status would
+        // (clamped: a servo may overshoot a limit by a hair).
+        let clamp = |q: &[f64]| -> Vec<f64> {
+            q.iter()
+                .enumerate()
+                .map(|(i, v)| v.clamp(lo[i], hi[i]))
+                .collect()
+        };
+        let from = clamp(&sim.joint_positions());
+        let to = &clamp(to);
         let d = trajectory::min_duration(&robot, &from, to) * 1.2;
         let msg = trajectory::straight_line(
             &robot,
@@ -456,6 +530,15 @@ fn max_step(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The squeeze a scripted grasp uses: ten times the object's weight
+/// (friction about 0.9 on two sides holds it with a wide margin), at least
+/// 3 N, at most the hand's limit. Squeezing a 15 g toothbrush with 20 N
+/// only makes a tapered handle squirt out.
+pub fn grip_force(sim: &Sim, g: &kinematics::GripperConfig) -> f64 {
+    let m = sim.world.objects.first().map_or(0.0, |o| o.mass);
+    (m * 9.81 * 10.0).clamp(3.0, g.max_force)
+}
+
 /// Plans and runs a whole pick in-process and judges it.
 pub fn run_pick(sim: &mut Sim, options: &PickOptions) -> PickReport {
     run_pick_observed(sim, options, &mut |_| {})
@@ -499,7 +582,7 @@ pub fn run_pick_observed(
         move_through(sim, 2, &down, obs)?;
         // Close all the way: the fingers stop on the object, squeezing
         // with the force limit.
-        gripper(sim, 0.0, g.max_force, 1.0, obs)?;
+        gripper(sim, 0.0, grip_force(sim, &g), 1.0, obs)?;
         let up_target = GraspTarget {
             closing: None,
             ..plan.target
@@ -586,4 +669,14 @@ pub fn placed_for_pick(
         }
     }
     Err(last.unwrap_or_else(|| SimError::BadOption("no placement tried".into())))
+}
+
+/// The scene a scripted pick of `class` uses: the table, except for a book,
+/// whose only graspable part is an edge the fingers pinch from above and
+/// below, so it must overhang its support: a box (Sec. 6.2).
+pub fn scene_for(class: objects::ObjectClass) -> crate::SceneKind {
+    match class {
+        objects::ObjectClass::Book => crate::SceneKind::Boxes,
+        _ => crate::SceneKind::Table,
+    }
 }

@@ -137,7 +137,8 @@ impl Sim {
         &self.fault
     }
 
-    fn set_fault(&mut self, message: String) {
+    /// Stops the arm in STATE_FAULT with `message` (the arm holds where it is).
+    pub fn fault(&mut self, message: String) {
         tracing::warn!(robot = self.robot.name(), %message, "arm fault");
         // Stop where the arm is.
         let q = self.joint_positions();
@@ -171,7 +172,7 @@ impl Sim {
             Err(e) => {
                 let e = format!("rejected trajectory {}: {e}", msg.plan_id);
                 self.plan_id = msg.plan_id;
-                self.set_fault(e.clone());
+                self.fault(e.clone());
                 Err(e)
             }
         }
@@ -282,7 +283,7 @@ impl Sim {
             let since = *self.following_since.get_or_insert(self.time);
             if self.time - since >= FOLLOWING_TIME {
                 let name = self.robot.config().joints[worst.0].name.clone();
-                self.set_fault(format!(
+                self.fault(format!(
                     "following error: joint {name} is {:.3} rad from its commanded position (limit {FOLLOWING_ERROR} rad for {FOLLOWING_TIME} s)",
                     worst.1
                 ));

@@ -348,7 +348,8 @@ impl World {
             SceneKind::Boxes => {
                 let h = rng.gen_range(0.06..0.12);
                 let (lo, hi) = target.bounds();
-                let side = ((hi.x - lo.x).max(hi.y - lo.y) * 0.6).clamp(0.06, 0.14);
+                // Narrower than the object, so its edges overhang (Sec. 6.2).
+                let side = ((hi.x - lo.x).min(hi.y - lo.y) * 0.3).clamp(0.02, 0.07);
                 fixtures.push(axis_box(
                     FIRST_FIXTURE_ID,
                     Vector3::new(x, y, t.top_z + h / 2.0),

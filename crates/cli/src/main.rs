@@ -7,6 +7,7 @@ mod log_dump;
 mod netns;
 mod node_cmd;
 mod plan_cmd;
+mod sim_cmd;
 mod spy;
 mod synth_cmd;
 mod train_cmd;
@@ -28,6 +29,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The simulator standing in for STAIR 1 or STAIR 2 on the bus (or, with
+    /// --pick, a scripted pick judged as in Sec. 6).
+    Sim(sim_cmd::SimArgs),
     /// Read LCM log files.
     Log {
         #[command(subcommand)]
@@ -84,6 +88,8 @@ enum Command {
 enum BenchCommand {
     /// Codec throughput and udpm round-trip latency, Rust binding vs C.
     Bus(bench::BusArgs),
+    /// Simulator speed: physics against real time, the 30 s hold, camera frames.
+    Sim(sim_cmd::BenchSimArgs),
 }
 
 #[derive(Subcommand)]
@@ -138,6 +144,10 @@ fn main() -> Result<()> {
         Command::Bench {
             command: BenchCommand::Bus(args),
         } => bench::bus(&args),
+        Command::Bench {
+            command: BenchCommand::Sim(args),
+        } => sim_cmd::bench(&args),
+        Command::Sim(args) => sim_cmd::run(&args),
         Command::Bus {
             command: BusCommand::Check(args),
         } => bus::check(&args),

@@ -1,0 +1,330 @@
+//! The simulator as an LCM process, in-process over memq://: the robot's
+//! channels from config, status at the configured rate, images with their
+//! camera models, ground truth, and the injected faults.
+
+use std::time::Duration;
+
+use kinematics::Robot;
+use lcm::Lcm;
+use lcmtypes::stair::{
+    arm_status_t, gripper_command_t, image_t, joint_trajectory_t, sim_ground_truth_t,
+};
+use sim::node::{Faults, NodeOptions, SimNode};
+use sim::trajectory::straight_line;
+use sim::{ObjectSpec, SceneKind, Sim, SimOptions};
+
+fn new_sim(robot: &str, object: objects::ObjectClass) -> Sim {
+    let robot = Robot::load(robot).unwrap();
+    let mut o = SimOptions::new(SceneKind::Table, ObjectSpec::Class(object), 5);
+    o.epoch_utime = 1_700_000_000_000_000;
+    Sim::new(robot, o).unwrap()
+}
+
+fn options(camera_hz: f64) -> NodeOptions {
+    NodeOptions {
+        camera_rate_hz: camera_hz,
+        ..NodeOptions::default()
+    }
+}
+
+/// Dispatches everything published so far into the subscriptions.
+fn drain(lcm: &Lcm) {
+    while lcm.handle_timeout(Duration::ZERO).unwrap() {}
+}
+
+fn step_for(node: &mut SimNode, seconds: f64) {
+    let n = (seconds / node.sim().dt()).round() as usize;
+    for _ in 0..n {
+        node.step().unwrap();
+    }
+}
+
+#[test]
+fn serves_status_ground_truth_and_executes_commands_over_lcm() {
+    let lcm = Lcm::new("memq://").unwrap();
+    let sim = new_sim("stair1", objects::ObjectClass::Eraser);
+    let ch = sim.robot().config().channels.clone();
+    let status = lcm.subscribe::<arm_status_t>(&ch.arm_status, 1000).unwrap();
+    let truth = lcm
+        .subscribe::<sim_ground_truth_t>(&ch.ground_truth, 1000)
+        .unwrap();
+    let robot = sim.robot().clone();
+    let mut node = SimNode::new(sim, &lcm, options(0.0)).unwrap();
+    step_for(&mut node, 1.0);
+    drain(&lcm);
+    // 50 Hz for one second (the first at t = 0 is published by run(), not step()).
+    let got: Vec<_> = std::iter::from_fn(|| status.try_recv()).collect();
+    assert!(
+        (49..=51).contains(&got.len()),
+        "{} status messages",
+        got.len()
+    );
+    let last = got.last().unwrap().as_ref().unwrap();
+    assert_eq!(last.channel, ch.arm_status);
+    assert_eq!(last.message.state, arm_status_t::STATE_IDLE);
+    assert_eq!(last.message.joint_names, robot.joint_names());
+    let t: Vec<_> = std::iter::from_fn(|| truth.try_recv()).collect();
+    assert!(t.len() >= 49);
+    let g = &t.last().unwrap().as_ref().unwrap().message;
+    assert_eq!(g.objects[0].name, "eraser");
+    assert_eq!(g.scene, "table");
+    assert!(!g.objects[0].in_hand);
+
+    // Commands arrive on the configured channels.
+    let q = last.message.positions.clone();
+    let mut to = q.clone();
+    to[0] -= 0.4;
+    let traj = straight_line(&robot, 42, 0, &q, &to, 1.5, 5);
+    lcm.publish(&ch.joint_trajectory, &traj).unwrap();
+    lcm.publish(
+        &ch.gripper_command,
+        &gripper_command_t {
+            utime: 0,
+            robot: "stair1".into(),
+            opening: 0.02,
+            max_force: 10.0,
+        },
+    )
+    .unwrap();
+    step_for(&mut node, 0.5);
+    drain(&lcm);
+    let moving = std::iter::from_fn(|| status.try_recv())
+        .last()
+        .unwrap()
+        .unwrap();
+    assert_eq!(moving.message.state, arm_status_t::STATE_MOVING);
+    assert_eq!(moving.message.plan_id, 42);
+    step_for(&mut node, 2.0);
+    drain(&lcm);
+    let done = std::iter::from_fn(|| status.try_recv())
+        .last()
+        .unwrap()
+        .unwrap();
+    assert_eq!(done.message.state, arm_status_t::STATE_DONE);
+    assert!((done.message.positions[0] - to[0]).abs() < 0.01);
+    assert!((done.message.gripper_opening - 0.02).abs() < 2e-3);
+    // Status times are the simulated clock.
+    assert_eq!(done.message.utime, 1_700_000_000_000_000 + 3_500_000);
+    assert_eq!(node.summary().trajectories, 1);
+    assert_eq!(node.summary().gripper_commands, 1);
+}
+
+#[test]
+fn malformed_and_invalid_trajectories_fault_the_arm() {
+    let lcm = Lcm::new("memq://").unwrap();
+    let sim = new_sim("stair1", objects::ObjectClass::Eraser);
+    let ch = sim.robot().config().channels.clone();
+    let status = lcm.subscribe::<arm_status_t>(&ch.arm_status, 1000).unwrap();
+    let mut node = SimNode::new(sim, &lcm, options(0.0)).unwrap();
+    lcm.publish_raw(&ch.joint_trajectory, b"not a trajectory")
+        .unwrap();
+    step_for(&mut node, 0.1);
+    drain(&lcm);
+    let s = std::iter::from_fn(|| status.try_recv())
+        .last()
+        .unwrap()
+        .unwrap();
+    assert_eq!(s.message.state, arm_status_t::STATE_FAULT);
+    assert!(
+        s.message.fault_message.contains("malformed"),
+        "{}",
+        s.message.fault_message
+    );
+
+    let mut bad = joint_trajectory_t {
+        robot: "stair1".into(),
+        plan_id: 3,
+        ..Default::default()
+    };
+    bad.num_joints = 1;
+    bad.joint_names = vec!["base_rotation".into()];
+    lcm.publish(&ch.joint_trajectory, &bad).unwrap();
+    step_for(&mut node, 0.1);
+    drain(&lcm);
+    let s = std::iter::from_fn(|| status.try_recv())
+        .last()
+        .unwrap()
+        .unwrap();
+    assert_eq!(s.message.state, arm_status_t::STATE_FAULT);
+    assert_eq!(s.message.plan_id, 3);
+    assert!(
+        s.message.fault_message.contains("1 joints"),
+        "{}",
+        s.message.fault_message
+    );
+    assert_eq!(node.summary().rejected, 2);
+}
+
+#[test]
+fn publishes_the_wrist_camera_posed_from_the_arm() {
+    let lcm = Lcm::new("memq://").unwrap();
+    let sim = new_sim("stair1", objects::ObjectClass::Mug);
+    let cam = sim.robot().config().cameras[0].clone();
+    let images = lcm.subscribe::<image_t>(&cam.channel, 100).unwrap();
+    let robot = sim.robot().clone();
+    let mut node = SimNode::new(sim, &lcm, options(10.0)).unwrap();
+    step_for(&mut node, 0.25);
+    drain(&lcm);
+    let got: Vec<_> = std::iter::from_fn(|| images.try_recv())
+        .map(|r| r.unwrap())
+        .collect();
+    assert_eq!(got.len(), 3, "10 Hz for a quarter second: t = 0, 0.1, 0.2");
+    let img = &got[1].message;
+    assert_eq!(
+        (img.width, img.height),
+        (cam.width as i32, cam.height as i32)
+    );
+    assert_eq!(img.pixel_format, image_t::FORMAT_RGB8);
+    assert_eq!(img.data.len(), (cam.width * cam.height * 3) as usize);
+    let q = node.sim().joint_positions();
+    let expected = robot.camera("wrist", &q).unwrap();
+    let got_cam =
+        camera::PinholeCamera::from_lcm(&img.camera_model, img.width, img.height).unwrap();
+    let d = (got_cam.pose().translation.vector - expected.pose().translation.vector).norm();
+    assert!(d < 2e-3, "camera pose off by {d} m");
+    // Not a blank frame.
+    let mean = img.data.iter().map(|&b| b as f64).sum::<f64>() / img.data.len() as f64;
+    assert!(mean > 20.0 && mean < 235.0, "{mean}");
+}
+
+#[test]
+fn stereo_depth_has_holes_on_glass_and_noisy_depth_elsewhere() {
+    let lcm = Lcm::new("memq://").unwrap();
+    let sim = new_sim("stair2", objects::ObjectClass::TranslucentBox);
+    let cam = sim.robot().config().cameras[0].clone();
+    assert!(cam.stereo);
+    let images = lcm.subscribe::<image_t>(&cam.channel, 100).unwrap();
+    let scene = sim::view::scene(&sim);
+    let camera = sim
+        .robot()
+        .camera(&cam.name, &sim.joint_positions())
+        .unwrap();
+    let exact = render::render(&scene, &camera, &sim::view::camera_options(1)).unwrap();
+    let mut node = SimNode::new(sim, &lcm, options(10.0)).unwrap();
+    node.step().unwrap();
+    drain(&lcm);
+    let got: Vec<_> = std::iter::from_fn(|| images.try_recv())
+        .map(|r| r.unwrap().message)
+        .collect();
+    assert_eq!(got.len(), 2, "RGB and depth");
+    let depth = got
+        .iter()
+        .find(|i| i.pixel_format == image_t::FORMAT_DEPTH_F32)
+        .unwrap();
+    let rgb = got
+        .iter()
+        .find(|i| i.pixel_format == image_t::FORMAT_RGB8)
+        .unwrap();
+    assert_eq!(depth.camera_model, rgb.camera_model);
+    assert_eq!(depth.utime, rgb.utime);
+    let d: Vec<f32> = depth
+        .data
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    let ids = exact.ids.as_slice();
+    let truth = exact.depth.as_slice();
+    let (mut glass, mut glass_holes, mut table, mut table_ok, mut err2) = (0, 0, 0, 0, 0.0f64);
+    for i in 0..d.len() {
+        match ids[i] {
+            sim::world::FIRST_OBJECT_ID => {
+                glass += 1;
+                glass_holes += d[i].is_nan() as usize;
+            }
+            sim::world::TABLE_ID => {
+                table += 1;
+                if d[i].is_finite() {
+                    table_ok += 1;
+                    err2 += ((d[i] - truth[i]) as f64).powi(2);
+                }
+            }
+            _ => {}
+        }
+    }
+    assert!(glass > 200, "the box is in view ({glass} px)");
+    assert_eq!(glass_holes, glass, "no depth through the translucent box");
+    assert!(
+        table_ok as f64 > 0.5 * table as f64,
+        "{table_ok} of {table} table pixels have depth"
+    );
+    let rms = (err2 / table_ok as f64).sqrt();
+    assert!(rms > 1e-4 && rms < 0.02, "depth noise {rms} m rms");
+}
+
+#[test]
+fn injected_faults_drop_and_delay_messages() {
+    let lcm = Lcm::new("memq://").unwrap();
+    let sim = new_sim("stair1", objects::ObjectClass::Eraser);
+    let ch = sim.robot().config().channels.clone();
+    let status = lcm.subscribe::<arm_status_t>(&ch.arm_status, 1000).unwrap();
+    let faults = Faults {
+        drop_fraction: 0.5,
+        drop_seed: 9,
+        status_delay: 0.2,
+        freeze_joint: None,
+    };
+    let mut node = SimNode::new(
+        sim,
+        &lcm,
+        NodeOptions {
+            faults,
+            ground_truth_rate_hz: 0.0,
+            ..options(0.0)
+        },
+    )
+    .unwrap();
+    step_for(&mut node, 2.0);
+    drain(&lcm);
+    let got: Vec<_> = std::iter::from_fn(|| status.try_recv())
+        .map(|r| r.unwrap())
+        .collect();
+    // Status of t = 0 .. 1.8 s at 50 Hz gets out after the 0.2 s delay,
+    // about half of it dropped.
+    assert!(got.len() > 25 && got.len() < 65, "{} arrived", got.len());
+    assert_eq!(node.summary().dropped + node.summary().published, 91);
+    assert_eq!(node.summary().published as usize, got.len());
+    let now = node.sim().utime();
+    let newest = got.iter().map(|m| m.message.utime).max().unwrap();
+    assert!(now - newest >= 200_000, "status {} us old", now - newest);
+}
+
+#[test]
+fn bad_node_options_are_errors() {
+    let lcm = Lcm::new("memq://").unwrap();
+    for faults in [
+        Faults {
+            drop_fraction: 1.5,
+            ..Faults::default()
+        },
+        Faults {
+            status_delay: f64::NAN,
+            ..Faults::default()
+        },
+        Faults {
+            freeze_joint: Some(17),
+            ..Faults::default()
+        },
+    ] {
+        let sim = new_sim("stair1", objects::ObjectClass::Eraser);
+        let r = SimNode::new(
+            sim,
+            &lcm,
+            NodeOptions {
+                faults,
+                ..options(0.0)
+            },
+        );
+        assert!(r.is_err());
+    }
+    let sim = new_sim("stair1", objects::ObjectClass::Eraser);
+    let r = SimNode::new(
+        sim,
+        &lcm,
+        NodeOptions {
+            snapshot_every: Some(1.0),
+            snapshot_dir: None,
+            ..options(0.0)
+        },
+    );
+    assert!(r.is_err());
+}
