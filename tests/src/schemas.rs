@@ -57,3 +57,14 @@ pub fn type_info(name: &str) -> Option<&'static TypeInfo> {
     };
     types.iter().find(|t| t.name == name)
 }
+
+/// How many `.lcm` files define the wire contract in `lcmtypes/stair/`
+/// (one struct per file), so that tests notice a file the schema missed.
+pub fn stair_file_count() -> usize {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../lcmtypes/stair");
+    std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("reading {}: {e}", dir.display()))
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().extension().is_some_and(|x| x == "lcm"))
+        .count()
+}

@@ -184,8 +184,8 @@ fn check_package(package: &str) {
 fn java_agrees_with_rust_on_every_stair_type() {
     assert_eq!(
         schemas::package("stair").len(),
-        13,
-        "the stair schema has 13 structs"
+        schemas::stair_file_count(),
+        "one stair struct per lcmtypes/stair/*.lcm file"
     );
     assert!(schemas::package("stair")
         .iter()

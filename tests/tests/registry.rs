@@ -14,7 +14,7 @@ fn lcmtypes_registers_exactly_the_stair_structs() {
         .map(|d| d.full_name())
         .collect();
     assert_eq!(registered, defined);
-    assert_eq!(defined.len(), 13);
+    assert_eq!(defined.len(), schemas::stair_file_count());
 }
 
 #[test]
