@@ -1,0 +1,495 @@
+//! `stair demo`: the whole stack as separate processes over LCM picking up
+//! objects in the simulator, with a table like the paper's Table 1 (per
+//! object: grasp-point error against the simulator's labels, success rate),
+//! snapshots of each pick and a JSON report. And `stair node executive`,
+//! the executive process on its own.
+
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use kinematics::Robot;
+use lcm::Lcm;
+use lcmtypes::stair::{arm_status_t, pick_request_t, pick_result_t, sim_ground_truth_t};
+use nalgebra::{Isometry3, Point3};
+use nodes::executive::{ExecutiveConfig, StackChannels};
+use serde_json::json;
+
+use crate::launch::{self, ProcessSpec, Supervisor};
+
+#[derive(clap::Args, Clone)]
+pub struct ExecutiveArgs {
+    /// Robot: stair1, stair2 or a robot .toml file.
+    #[arg(long, default_value = "stair1")]
+    pub robot: String,
+    /// LCM URL (default: $LCM_DEFAULT_URL, else the stack's default).
+    #[arg(long)]
+    pub lcm_url: Option<String>,
+    /// Where the wrist camera looks from its viewpoints, base frame: x,y,z.
+    #[arg(long, allow_hyphen_values = true)]
+    pub look_at: Option<String>,
+    /// Seconds of robot time to hold the lifted object (the paper: 30).
+    #[arg(long, default_value_t = 30.0)]
+    pub hold: f64,
+    /// Hypotheses tried after a failed grasp.
+    #[arg(long, default_value_t = 1)]
+    pub retries: usize,
+}
+
+fn parse_point(s: &str, what: &str) -> Result<Point3<f64>> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{what} {s:?}: expected x,y,z in metres"))?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Point3::new(*x, *y, *z)),
+        _ => bail!("{what} {s:?}: expected three finite numbers x,y,z"),
+    }
+}
+
+pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
+    let url = args
+        .lcm_url
+        .clone()
+        .or_else(|| std::env::var("LCM_DEFAULT_URL").ok())
+        .unwrap_or_else(|| lcm::DEFAULT_URL.to_string());
+    if url.starts_with("udpm://") && !launch::in_netns() {
+        bail!("refusing to open {url} outside a private network namespace: run it under `stair netns -- ...` or `stair launch`");
+    }
+    let mut cfg = ExecutiveConfig {
+        robot: args.robot.clone(),
+        hold_seconds: args.hold,
+        retries: args.retries,
+        ..ExecutiveConfig::default()
+    };
+    if let Some(p) = &args.look_at {
+        cfg.look_at = parse_point(p, "--look-at")?;
+    }
+    let lcm = Lcm::new(&url)?;
+    let stop = launch::stop_flag();
+    let stats = nodes::executive::run_executive(&lcm, cfg, stop)?;
+    tracing::info!(
+        "executive: {} requests, {} succeeded, {} failed",
+        stats.requests,
+        stats.succeeded,
+        stats.failed
+    );
+    Ok(())
+}
+
+#[derive(clap::Args, Clone)]
+pub struct DemoArgs {
+    /// Robot: stair1 or stair2.
+    #[arg(long, default_value = "stair1")]
+    robot: String,
+    /// Object to pick: a class name or an .obj/.stl file (default: the five
+    /// training classes in turn, then the novel objects).
+    #[arg(long)]
+    object: Option<String>,
+    /// Picks to perform.
+    #[arg(long, default_value_t = 5)]
+    trials: usize,
+    /// Seed of the first trial's scene (trial k uses seed + k).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Scene: table, boxes, dishwasher.
+    #[arg(long, default_value = "table")]
+    scene: String,
+    /// Where snapshots and report.json go.
+    #[arg(long, default_value = "demo-out")]
+    out: PathBuf,
+    /// Seconds of simulated time the lifted object must stay in the hand.
+    #[arg(long, default_value_t = 30.0)]
+    hold: f64,
+    /// Grasp model for the detector.
+    #[arg(long, default_value = "config/models/default.json")]
+    model: PathBuf,
+    /// Wall-clock seconds a pick may take before it counts as timed out.
+    #[arg(long, default_value_t = 300.0)]
+    pick_timeout: f64,
+}
+
+impl DemoArgs {
+    fn to_argv(&self) -> Vec<String> {
+        let mut v = vec![
+            "demo".to_string(),
+            "--robot".into(),
+            self.robot.clone(),
+            "--trials".into(),
+            self.trials.to_string(),
+            "--seed".into(),
+            self.seed.to_string(),
+            "--scene".into(),
+            self.scene.clone(),
+            "--out".into(),
+            self.out.display().to_string(),
+            "--hold".into(),
+            self.hold.to_string(),
+            "--model".into(),
+            self.model.display().to_string(),
+            "--pick-timeout".into(),
+            self.pick_timeout.to_string(),
+        ];
+        if let Some(o) = &self.object {
+            v.push("--object".into());
+            v.push(o.clone());
+        }
+        v
+    }
+}
+
+/// One trial's outcome.
+struct Trial {
+    object: String,
+    seed: u64,
+    outcome: i8,
+    message: String,
+    /// Distance from the attempted grasp point to the nearest labelled
+    /// grasp segment, metres (None when no grasp was attempted).
+    error: Option<f64>,
+    /// The simulator's judgement: lifted and in the hand at the end.
+    lifted: bool,
+    duration: f64,
+}
+
+fn outcome_name(o: i8) -> &'static str {
+    match o {
+        pick_result_t::OUTCOME_SUCCEEDED => "succeeded",
+        pick_result_t::OUTCOME_NO_GRASP_FOUND => "no grasp found",
+        pick_result_t::OUTCOME_UNREACHABLE => "unreachable",
+        pick_result_t::OUTCOME_PLANNING_FAILED => "planning failed",
+        pick_result_t::OUTCOME_SLIPPED => "slipped",
+        pick_result_t::OUTCOME_TIMED_OUT => "timed out",
+        _ => "fault",
+    }
+}
+
+fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+    let ab = b - a;
+    let t = if ab.norm_squared() > 0.0 {
+        ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
+}
+
+fn object_for_trial(args: &DemoArgs, k: usize) -> String {
+    if let Some(o) = &args.object {
+        return o.clone();
+    }
+    let mut names: Vec<&str> = objects::ObjectClass::TRAINING
+        .iter()
+        .map(|c| c.name())
+        .collect();
+    names.extend(objects::ObjectClass::novel().map(|c| c.name()));
+    names[k % names.len()].to_string()
+}
+
+pub fn run_demo(args: &DemoArgs) -> Result<()> {
+    let url = lcm::DEFAULT_URL.to_string();
+    if launch::reexec_isolated_if_needed(&url, &args.to_argv())? {
+        return Ok(());
+    }
+    if args.trials == 0 {
+        bail!("--trials 0: nothing to do");
+    }
+    if !args.model.exists() {
+        bail!(
+            "the grasp model {} does not exist (run from the repository root, or pass --model)",
+            args.model.display()
+        );
+    }
+    let robot = Robot::load(&args.robot)?;
+    let camera = robot
+        .config()
+        .cameras
+        .first()
+        .with_context(|| format!("robot {} has no camera", robot.name()))?
+        .clone();
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let object_xy = sim::world::default_object_xy(&robot);
+    let look_at = format!(
+        "{},{},{}",
+        object_xy[0],
+        object_xy[1],
+        robot.config().table.top_z + 0.03
+    );
+    let channels = StackChannels::default();
+    let stop = launch::stop_flag();
+    let mut sup = Supervisor::new(vec![("LCM_DEFAULT_URL".into(), url.clone())])?;
+    let node = |name: &str, args: Vec<String>| ProcessSpec {
+        name: name.into(),
+        args,
+        restart: true,
+    };
+    sup.start(node(
+        "detector",
+        vec![
+            "node".into(),
+            "detector".into(),
+            "--model".into(),
+            args.model.display().to_string(),
+            "--image-channel".into(),
+            camera.channel.clone(),
+            "--candidates-channel".into(),
+            "GRASP_CANDIDATES".into(),
+        ],
+    ))?;
+    sup.start(node("locator", vec!["node".into(), "locator".into()]))?;
+    sup.start(node(
+        "planner",
+        vec![
+            "node".into(),
+            "planner".into(),
+            "--scene".into(),
+            args.scene.clone(),
+        ],
+    ))?;
+    sup.start(node(
+        "executive",
+        vec![
+            "node".into(),
+            "executive".into(),
+            "--robot".into(),
+            args.robot.clone(),
+            "--look-at".into(),
+            look_at,
+            "--hold".into(),
+            args.hold.to_string(),
+        ],
+    ))?;
+
+    let lcm = Lcm::new(&url)?;
+    let ch = robot.config().channels.clone();
+    let results = lcm.subscribe::<pick_result_t>(&channels.pick_result, 8)?;
+    let truth = lcm.subscribe::<sim_ground_truth_t>(&ch.ground_truth, 4)?;
+    let status = lcm.subscribe::<arm_status_t>(&ch.arm_status, 4)?;
+    let mut trials = Vec::new();
+    for k in 0..args.trials {
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        let object = object_for_trial(args, k);
+        let seed = args.seed + k as u64;
+        let dir = args.out.join(format!("trial-{k:02}-{object}"));
+        std::fs::create_dir_all(&dir)?;
+        eprintln!("demo: trial {k}: {object} (seed {seed})");
+        let sim_name = format!("sim-{k}");
+        sup.start(ProcessSpec {
+            name: sim_name.clone(),
+            args: vec![
+                "sim".into(),
+                "--robot".into(),
+                args.robot.clone(),
+                "--scene".into(),
+                args.scene.clone(),
+                "--object".into(),
+                object.clone(),
+                "--seed".into(),
+                seed.to_string(),
+                "--snapshot-every".into(),
+                "2".into(),
+                "--snapshot-dir".into(),
+                dir.display().to_string(),
+            ],
+            restart: false,
+        })?;
+        let trial = run_trial(
+            &lcm, &status, &truth, &results, args, &robot, &object, seed, k,
+        )?;
+        sup.stop(&sim_name);
+        eprintln!(
+            "demo: trial {k}: {} ({}){}",
+            outcome_name(trial.outcome),
+            trial.message,
+            trial.error.map_or(String::new(), |e| format!(
+                ", grasp point {:.1} cm from the label",
+                e * 100.0
+            ))
+        );
+        trials.push(trial);
+        for (name, st) in sup.poll()? {
+            tracing::warn!("demo: {name} exited ({st})");
+        }
+    }
+    sup.stop_all();
+    report(args, &trials)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_trial(
+    lcm: &Lcm,
+    status: &lcm::Subscription<arm_status_t>,
+    truth: &lcm::Subscription<sim_ground_truth_t>,
+    results: &lcm::Subscription<pick_result_t>,
+    args: &DemoArgs,
+    robot: &Robot,
+    object: &str,
+    seed: u64,
+    k: usize,
+) -> Result<Trial> {
+    // Forget what the previous trial's simulator said.
+    while status.try_recv().is_some() {}
+    while truth.try_recv().is_some() {}
+    let started = Instant::now();
+    // The simulator is up when it reports the arm and the object.
+    let mut first_truth: Option<sim_ground_truth_t> = None;
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while first_truth.is_none() {
+        if Instant::now() > deadline {
+            bail!(
+                "trial {k}: the simulator sent no ground truth on {} within 120 s",
+                robot.config().channels.ground_truth
+            );
+        }
+        if let Some(Ok(t)) = truth.recv_timeout(lcm, Duration::from_millis(200))? {
+            if t.message.seed == seed as i64 {
+                first_truth = Some(t.message);
+            }
+        }
+    }
+    let first_truth = first_truth.expect("loop ends with it");
+    let request_id = k as i64 + 1;
+    lcm.publish(
+        "PICK_REQUEST",
+        &pick_request_t {
+            utime: 0,
+            request_id,
+            robot: robot.name().to_string(),
+            object_class: String::new(),
+        },
+    )?;
+    let mut last_truth = first_truth.clone();
+    let deadline = Instant::now() + Duration::from_secs_f64(args.pick_timeout);
+    let result = loop {
+        while let Some(Ok(t)) = truth.try_recv() {
+            last_truth = t.message;
+        }
+        if Instant::now() > deadline {
+            break None;
+        }
+        match results.recv_timeout(lcm, Duration::from_millis(200))? {
+            Some(Ok(r)) if r.message.request_id == request_id => break Some(r.message),
+            _ => {}
+        }
+    };
+    // The simulator's judgement, at the end of the hold (Sec. 6: lifted by
+    // about 1 ft and still in the hand).
+    let (lifted, error) = match (
+        &result,
+        first_truth.objects.first(),
+        last_truth.objects.first(),
+    ) {
+        (Some(r), Some(o0), Some(o1)) => {
+            let p0 = camera::pose_from_lcm(&o0.pose).ok();
+            let p1 = camera::pose_from_lcm(&o1.pose).ok();
+            let lifted = match (p0, p1) {
+                (Some(a), Some(b)) => b.translation.z - a.translation.z > 0.2 && o1.in_hand,
+                _ => false,
+            };
+            let error = if r.grasp.position.iter().all(|c| c.is_finite()) {
+                label_error(object, seed, p0, &Point3::from(r.grasp.position))
+            } else {
+                None
+            };
+            (lifted, error)
+        }
+        _ => (false, None),
+    };
+    let (outcome, message) = match result {
+        Some(r) => (r.outcome, r.message),
+        None => (
+            pick_result_t::OUTCOME_TIMED_OUT,
+            format!(
+                "no pick_result_t within {:.0} s: is the executive running?",
+                args.pick_timeout
+            ),
+        ),
+    };
+    Ok(Trial {
+        object: object.to_string(),
+        seed,
+        outcome,
+        message,
+        error,
+        lifted,
+        duration: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Distance from `point` to the nearest grasp label of the trial's object.
+fn label_error(
+    object: &str,
+    seed: u64,
+    pose: Option<Isometry3<f64>>,
+    point: &Point3<f64>,
+) -> Option<f64> {
+    let spec: sim::ObjectSpec = object.parse().ok()?;
+    let model = spec.model(seed).ok()?;
+    let pose = pose?;
+    model
+        .grasps
+        .iter()
+        .map(|g| distance_to_segment(point, &(pose * g.a), &(pose * g.b)))
+        .min_by(|a, b| a.total_cmp(b))
+}
+
+fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
+    let mut objects: Vec<&str> = Vec::new();
+    for t in trials {
+        if !objects.contains(&t.object.as_str()) {
+            objects.push(&t.object);
+        }
+    }
+    println!();
+    println!(
+        "{:<16} {:>6} {:>14} {:>12} {:>10}",
+        "object", "trials", "mean error cm", "success %", "sim lifted"
+    );
+    let mut rows = Vec::new();
+    for o in &objects {
+        let ts: Vec<&Trial> = trials.iter().filter(|t| t.object == *o).collect();
+        let errors: Vec<f64> = ts.iter().filter_map(|t| t.error).collect();
+        let mean =
+            (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64 * 100.0);
+        let ok = ts
+            .iter()
+            .filter(|t| t.outcome == pick_result_t::OUTCOME_SUCCEEDED && t.lifted)
+            .count();
+        let lifted = ts.iter().filter(|t| t.lifted).count();
+        println!(
+            "{:<16} {:>6} {:>14} {:>12.0} {:>10}",
+            o,
+            ts.len(),
+            mean.map_or("-".to_string(), |m| format!("{m:.2}")),
+            100.0 * ok as f64 / ts.len() as f64,
+            lifted
+        );
+        rows.push(json!({"object": o, "trials": ts.len(), "mean_error_cm": mean, "succeeded": ok, "sim_lifted": lifted}));
+    }
+    let detail: Vec<_> = trials
+        .iter()
+        .map(|t| {
+            json!({
+                "object": t.object, "seed": t.seed, "outcome": outcome_name(t.outcome),
+                "message": t.message, "grasp_error_m": t.error, "sim_lifted": t.lifted,
+                "duration_s": t.duration,
+            })
+        })
+        .collect();
+    let report =
+        json!({"robot": args.robot, "scene": args.scene, "per_object": rows, "trials": detail});
+    let path = args.out.join("report.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!(
+        "report: {}; snapshots under {}",
+        path.display(),
+        args.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,760 @@
+//! The executive: serves `pick_request_t` by driving the other processes
+//! and the arm over LCM (paper Sec. 6: look, locate, plan, grasp, lift,
+//! verify). It knows nothing of the simulator: it talks to whatever arm
+//! driver publishes the robot's status and images.
+//!
+//! One pick: move the wrist camera to each viewpoint (STAIR 1) or use the
+//! fixed camera (STAIR 2) and collect an image after the arm has arrived;
+//! ask the locator for hypotheses of those images; ask the planner for
+//! trajectories; open the hand, run the transit and the approach, close the
+//! hand force-limited, lift, hold, and judge the hold from the finger
+//! opening. Every wait has a timeout whose message names the process that
+//! did not answer; on a failed grasp the next hypothesis may be tried.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use kinematics::{GraspTarget, IkOptions, Robot};
+use lcm::{Lcm, Subscription};
+use lcmtypes::stair::{
+    arm_status_t, grasp_hypotheses_t, grasp_hypothesis_t, gripper_command_t, image_t,
+    joint_trajectory_t, locate_request_t, pick_request_t, pick_result_t, plan_request_t,
+    plan_result_t,
+};
+use nalgebra::{Point3, Unit, Vector3};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExecutiveError {
+    #[error("executive config: {0}")]
+    Config(String),
+    #[error(transparent)]
+    Lcm(#[from] lcm::LcmError),
+    #[error(transparent)]
+    Robot(#[from] kinematics::ConfigError),
+}
+
+/// Channels of the stack's own processes (the robot's come from its file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StackChannels {
+    pub pick_request: String,
+    pub pick_result: String,
+    pub locate_request: String,
+    pub hypotheses: String,
+    pub plan_request: String,
+    pub plan_result: String,
+}
+
+impl Default for StackChannels {
+    fn default() -> Self {
+        Self {
+            pick_request: "PICK_REQUEST".into(),
+            pick_result: "PICK_RESULT".into(),
+            locate_request: "LOCATE_REQUEST".into(),
+            hypotheses: "GRASP_HYPOTHESES".into(),
+            plan_request: "PLAN_REQUEST".into(),
+            plan_result: "PLAN_RESULT".into(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExecutiveConfig {
+    /// Built-in robot name or robot file.
+    pub robot: String,
+    pub channels: StackChannels,
+    /// Camera to collect views from (default: the robot's first camera).
+    pub camera: Option<String>,
+    /// Point the wrist camera looks at from each viewpoint, base frame.
+    pub look_at: Point3<f64>,
+    /// Wrist-camera viewpoints as elevation angles (degrees above the
+    /// table) of the viewing direction, all at `view_distance` from
+    /// `look_at`. Two or more give the locator a baseline (Sec. 3.4).
+    pub view_elevations_deg: Vec<f64>,
+    pub view_distance: f64,
+    /// Waits, in wall-clock seconds.
+    pub status_timeout: Duration,
+    pub image_timeout: Duration,
+    pub locate_timeout: Duration,
+    pub plan_timeout: Duration,
+    /// Extra wall time allowed beyond a trajectory's own duration.
+    pub motion_slack: Duration,
+    /// Planner time limit passed in the request, seconds.
+    pub plan_time_limit: f64,
+    /// Hold the lifted object this many seconds of robot time (the paper
+    /// checks 30 s).
+    pub hold_seconds: f64,
+    /// Grip force limit, newtons.
+    pub grip_force: f64,
+    /// Hypotheses tried after a failed grasp.
+    pub retries: usize,
+    pub max_hypotheses: i32,
+}
+
+impl Default for ExecutiveConfig {
+    fn default() -> Self {
+        Self {
+            robot: "stair1".into(),
+            channels: StackChannels::default(),
+            camera: None,
+            look_at: Point3::new(0.39, 0.0, 0.03),
+            view_elevations_deg: vec![65.0, 45.0],
+            view_distance: 0.25,
+            status_timeout: Duration::from_secs(5),
+            image_timeout: Duration::from_secs(10),
+            locate_timeout: Duration::from_secs(20),
+            plan_timeout: Duration::from_secs(30),
+            motion_slack: Duration::from_secs(20),
+            plan_time_limit: 5.0,
+            hold_seconds: 30.0,
+            grip_force: 15.0,
+            retries: 1,
+            max_hypotheses: 5,
+        }
+    }
+}
+
+/// Counts for the run summary.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ExecutiveStats {
+    pub requests: u64,
+    pub succeeded: u64,
+    pub failed: u64,
+}
+
+/// Why a step of a pick did not work, as the outcome and message of the
+/// `pick_result_t`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepFailure {
+    pub outcome: i8,
+    pub message: String,
+}
+
+fn fail(outcome: i8, message: impl Into<String>) -> StepFailure {
+    StepFailure {
+        outcome,
+        message: message.into(),
+    }
+}
+
+fn timed_out(message: impl Into<String>) -> StepFailure {
+    fail(pick_result_t::OUTCOME_TIMED_OUT, message)
+}
+
+/// Joint configurations from which the wrist camera sees `look_at`: for
+/// each elevation, the hand is placed so that the point the camera looks at
+/// along the approach is `look_at`, in the arm's vertical plane through it
+/// (all a 5-dof arm can orient).
+pub fn wrist_viewpoints(
+    robot: &Robot,
+    cfg: &ExecutiveConfig,
+    camera: &str,
+) -> Result<Vec<Vec<f64>>, ExecutiveError> {
+    let cam = robot
+        .config()
+        .cameras
+        .iter()
+        .find(|c| c.name == camera)
+        .ok_or_else(|| {
+            ExecutiveError::Config(format!("robot {} has no camera {camera}", robot.name()))
+        })?;
+    // The camera looks at this point of the tool frame (its mount's target).
+    let ahead = Vector3::from(cam.look_at);
+    let radial = Unit::try_new(Vector3::new(cfg.look_at.x, cfg.look_at.y, 0.0), 1e-9)
+        .unwrap_or(Vector3::x_axis());
+    let mut seed = robot.config().driver.home.clone();
+    let mut out = Vec::new();
+    for (k, elevation) in cfg.view_elevations_deg.iter().enumerate() {
+        let e = elevation.to_radians();
+        // Looking outwards and down at the elevation angle.
+        let approach = Unit::new_normalize(radial.into_inner() * e.cos() - Vector3::z() * e.sin());
+        let tool = cfg.look_at - approach.into_inner() * (cfg.view_distance.max(ahead.z));
+        let target = GraspTarget {
+            position: tool,
+            approach,
+            closing: None,
+        };
+        let opts = IkOptions {
+            rng_seed: k as u64,
+            ..IkOptions::default()
+        };
+        let sol = robot.ik(&target, &seed, &opts).map_err(|e| {
+            ExecutiveError::Config(format!(
+                "viewpoint {k} (elevation {elevation} degrees, {:.2} m from {:?}): {e}",
+                cfg.view_distance, cfg.look_at
+            ))
+        })?;
+        seed = sol.q.clone();
+        out.push(sol.q);
+    }
+    Ok(out)
+}
+
+/// The live connection to the bus for one robot.
+pub struct Executive<'a> {
+    lcm: &'a Lcm,
+    cfg: ExecutiveConfig,
+    robot: Robot,
+    camera: String,
+    viewpoints: Vec<Vec<f64>>,
+    status: Subscription<arm_status_t>,
+    images: Subscription<image_t>,
+    hypotheses: Subscription<grasp_hypotheses_t>,
+    plans: Subscription<plan_result_t>,
+    last_status: Option<arm_status_t>,
+    next_plan_id: i64,
+}
+
+impl<'a> Executive<'a> {
+    pub fn new(lcm: &'a Lcm, cfg: ExecutiveConfig) -> Result<Self, ExecutiveError> {
+        let robot = Robot::load(&cfg.robot)?;
+        let camera = match &cfg.camera {
+            Some(c) => c.clone(),
+            None => robot
+                .config()
+                .cameras
+                .first()
+                .map(|c| c.name.clone())
+                .ok_or_else(|| {
+                    ExecutiveError::Config(format!("robot {} has no camera", robot.name()))
+                })?,
+        };
+        let cam_cfg = robot
+            .config()
+            .cameras
+            .iter()
+            .find(|c| c.name == camera)
+            .ok_or_else(|| {
+                ExecutiveError::Config(format!("robot {} has no camera {camera}", robot.name()))
+            })?
+            .clone();
+        let viewpoints = match cam_cfg.parent {
+            kinematics::CameraParent::Tool => {
+                if cfg.view_elevations_deg.len() < 2 {
+                    return Err(ExecutiveError::Config(
+                        "a wrist camera needs two or more viewpoints to triangulate".into(),
+                    ));
+                }
+                wrist_viewpoints(&robot, &cfg, &camera)?
+            }
+            kinematics::CameraParent::Base => Vec::new(),
+        };
+        let ch = robot.config().channels.clone();
+        Ok(Self {
+            status: lcm.subscribe(&ch.arm_status, 8)?,
+            images: lcm.subscribe(&regex_quote(&cam_cfg.channel), 2)?,
+            hypotheses: lcm.subscribe(&regex_quote(&cfg.channels.hypotheses), 8)?,
+            plans: lcm.subscribe(&regex_quote(&cfg.channels.plan_result), 8)?,
+            lcm,
+            cfg,
+            robot,
+            camera,
+            viewpoints,
+            last_status: None,
+            next_plan_id: 1,
+        })
+    }
+
+    pub fn viewpoints(&self) -> &[Vec<f64>] {
+        &self.viewpoints
+    }
+
+    /// Takes every queued status, keeping the newest; waits up to `timeout`
+    /// for one when none has been seen yet.
+    fn refresh_status(&mut self, timeout: Duration) -> Result<&arm_status_t, StepFailure> {
+        while let Some(Ok(s)) = self.status.try_recv() {
+            self.last_status = Some(s.message);
+        }
+        if self.last_status.is_none() {
+            let deadline = Instant::now() + timeout;
+            while Instant::now() < deadline {
+                match self
+                    .status
+                    .recv_timeout(self.lcm, deadline - Instant::now())
+                {
+                    Ok(Some(Ok(s))) => {
+                        self.last_status = Some(s.message);
+                        break;
+                    }
+                    Ok(_) => {}
+                    Err(e) => return Err(fail(pick_result_t::OUTCOME_FAULT, e.to_string())),
+                }
+            }
+        }
+        self.last_status.as_ref().ok_or_else(|| {
+            timed_out(format!(
+                "no arm_status_t on {} within {:.0} s: is the arm driver (or the simulator) running?",
+                self.robot.config().channels.arm_status,
+                timeout.as_secs_f64()
+            ))
+        })
+    }
+
+    /// Waits until `done` holds for a status, or the timeout.
+    fn wait_status(
+        &mut self,
+        timeout: Duration,
+        what: &str,
+        mut done: impl FnMut(&arm_status_t) -> Result<bool, StepFailure>,
+    ) -> Result<arm_status_t, StepFailure> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            while let Some(item) = self.status.try_recv() {
+                if let Ok(s) = item {
+                    self.last_status = Some(s.message);
+                    let s = self.last_status.as_ref().expect("just set");
+                    if done(s)? {
+                        return Ok(s.clone());
+                    }
+                }
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(timed_out(format!(
+                    "{what}: no arm_status_t confirming it on {} within {:.0} s: is the arm driver (or the simulator) running?",
+                    self.robot.config().channels.arm_status,
+                    timeout.as_secs_f64()
+                )));
+            }
+            if let Err(e) = self
+                .lcm
+                .handle_timeout((deadline - now).min(Duration::from_millis(50)))
+            {
+                return Err(fail(pick_result_t::OUTCOME_FAULT, e.to_string()));
+            }
+        }
+    }
+
+    fn publish_trajectory(
+        &mut self,
+        mut t: joint_trajectory_t,
+        what: &str,
+    ) -> Result<arm_status_t, StepFailure> {
+        let plan_id = self.next_plan_id;
+        self.next_plan_id += 1;
+        t.plan_id = plan_id;
+        t.utime = now_utime();
+        let duration = t.points.last().map_or(0.0, |p| p.time_from_start);
+        self.lcm
+            .publish(&self.robot.config().channels.joint_trajectory, &t)
+            .map_err(|e| fail(pick_result_t::OUTCOME_FAULT, e.to_string()))?;
+        let timeout =
+            self.cfg.status_timeout + self.cfg.motion_slack + Duration::from_secs_f64(duration);
+        let what_owned = what.to_string();
+        self.wait_status(timeout, what, |s| {
+            if s.plan_id == plan_id && s.state == arm_status_t::STATE_FAULT {
+                return Err(fail(
+                    pick_result_t::OUTCOME_FAULT,
+                    format!("{what_owned}: the arm faulted: {}", s.fault_message),
+                ));
+            }
+            Ok(s.plan_id == plan_id && s.state == arm_status_t::STATE_DONE)
+        })
+    }
+
+    /// A joint-space move from where the arm is to `goal`.
+    fn move_to(&mut self, goal: &[f64], what: &str) -> Result<arm_status_t, StepFailure> {
+        let start = self
+            .refresh_status(self.cfg.status_timeout)?
+            .positions
+            .clone();
+        let traj = planner::Trajectory::from_path(&self.robot, &[start, goal.to_vec()], 0.05, 0.5)
+            .map_err(|e| {
+                fail(
+                    pick_result_t::OUTCOME_PLANNING_FAILED,
+                    format!("{what}: {e}"),
+                )
+            })?;
+        let msg = traj.to_lcm(self.robot.name(), 0, 0);
+        self.publish_trajectory(msg, what)
+    }
+
+    fn gripper(&mut self, opening: f64, what: &str) -> Result<arm_status_t, StepFailure> {
+        let cmd = gripper_command_t {
+            utime: now_utime(),
+            robot: self.robot.name().to_string(),
+            opening,
+            max_force: self.cfg.grip_force,
+        };
+        self.lcm
+            .publish(&self.robot.config().channels.gripper_command, &cmd)
+            .map_err(|e| fail(pick_result_t::OUTCOME_FAULT, e.to_string()))?;
+        // The fingers have settled when the opening stops changing for a
+        // while of robot time (at the target, or stopped on the object).
+        let mut last: Option<(i64, f64)> = None;
+        let settle_us = 300_000;
+        let timeout = self.cfg.status_timeout + self.cfg.motion_slack;
+        self.wait_status(timeout, what, |s| match last {
+            Some((t0, o0)) if (s.gripper_opening - o0).abs() < 5e-4 => {
+                Ok(s.utime - t0 >= settle_us)
+            }
+            _ => {
+                last = Some((s.utime, s.gripper_opening));
+                Ok(false)
+            }
+        })
+    }
+
+    /// Waits `seconds` of robot time (status clock).
+    fn wait_robot_time(&mut self, seconds: f64, what: &str) -> Result<arm_status_t, StepFailure> {
+        let t0 = self.refresh_status(self.cfg.status_timeout)?.utime;
+        let until = t0 + (seconds * 1e6) as i64;
+        let timeout =
+            self.cfg.status_timeout + self.cfg.motion_slack + Duration::from_secs_f64(seconds);
+        self.wait_status(timeout, what, |s| Ok(s.utime >= until))
+    }
+
+    /// The first image from the camera taken at or after robot time `after`.
+    fn image_after(&mut self, after: i64) -> Result<image_t, StepFailure> {
+        let deadline = Instant::now() + self.cfg.image_timeout;
+        while Instant::now() < deadline {
+            match self
+                .images
+                .recv_timeout(self.lcm, deadline - Instant::now())
+            {
+                Ok(Some(Ok(img)))
+                    if img.message.utime >= after && img.message.camera == self.camera =>
+                {
+                    return Ok(img.message)
+                }
+                Ok(_) => {}
+                Err(e) => return Err(fail(pick_result_t::OUTCOME_FAULT, e.to_string())),
+            }
+        }
+        Err(timed_out(format!(
+            "no image from camera {} after the arm arrived within {:.0} s: is the camera driver (or the simulator) publishing?",
+            self.camera,
+            self.cfg.image_timeout.as_secs_f64()
+        )))
+    }
+
+    fn collect_views(&mut self) -> Result<Vec<(String, i64)>, StepFailure> {
+        let mut views = Vec::new();
+        if self.viewpoints.is_empty() {
+            let now = self.refresh_status(self.cfg.status_timeout)?.utime;
+            let img = self.image_after(now)?;
+            views.push((img.camera, img.utime));
+            return Ok(views);
+        }
+        for (k, q) in self.viewpoints.clone().iter().enumerate() {
+            let arrived = self.move_to(q, &format!("moving to viewpoint {k}"))?;
+            let img = self.image_after(arrived.utime)?;
+            views.push((img.camera, img.utime));
+        }
+        Ok(views)
+    }
+
+    fn locate(
+        &mut self,
+        request_id: i64,
+        views: &[(String, i64)],
+    ) -> Result<Vec<grasp_hypothesis_t>, StepFailure> {
+        let req = locate_request_t {
+            utime: now_utime(),
+            request_id,
+            robot: self.robot.name().to_string(),
+            num_images: views.len() as i32,
+            cameras: views.iter().map(|v| v.0.clone()).collect(),
+            image_utimes: views.iter().map(|v| v.1).collect(),
+            max_hypotheses: self.cfg.max_hypotheses,
+        };
+        self.lcm
+            .publish(&self.cfg.channels.locate_request, &req)
+            .map_err(|e| fail(pick_result_t::OUTCOME_FAULT, e.to_string()))?;
+        let deadline = Instant::now() + self.cfg.locate_timeout;
+        while Instant::now() < deadline {
+            match self
+                .hypotheses
+                .recv_timeout(self.lcm, deadline - Instant::now())
+            {
+                Ok(Some(Ok(h))) if h.message.request_id == request_id => {
+                    return Ok(h.message.hypotheses)
+                }
+                Ok(_) => {}
+                Err(e) => return Err(fail(pick_result_t::OUTCOME_FAULT, e.to_string())),
+            }
+        }
+        Err(timed_out(format!(
+            "no grasp_hypotheses_t for request {request_id} on {} within {:.0} s: are the detector and the locator running?",
+            self.cfg.channels.hypotheses,
+            self.cfg.locate_timeout.as_secs_f64()
+        )))
+    }
+
+    fn plan(
+        &mut self,
+        request_id: i64,
+        start: &arm_status_t,
+        hypotheses: &[grasp_hypothesis_t],
+    ) -> Result<plan_result_t, StepFailure> {
+        let req = plan_request_t {
+            utime: now_utime(),
+            request_id,
+            robot: self.robot.name().to_string(),
+            num_joints: start.num_joints,
+            joint_names: start.joint_names.clone(),
+            start_positions: start.positions.clone(),
+            num_hypotheses: hypotheses.len() as i32,
+            hypotheses: hypotheses.to_vec(),
+            time_limit: self.cfg.plan_time_limit,
+        };
+        self.lcm
+            .publish(&self.cfg.channels.plan_request, &req)
+            .map_err(|e| fail(pick_result_t::OUTCOME_FAULT, e.to_string()))?;
+        let deadline = Instant::now() + self.cfg.plan_timeout;
+        while Instant::now() < deadline {
+            match self.plans.recv_timeout(self.lcm, deadline - Instant::now()) {
+                Ok(Some(Ok(p))) if p.message.request_id == request_id => return Ok(p.message),
+                Ok(_) => {}
+                Err(e) => return Err(fail(pick_result_t::OUTCOME_FAULT, e.to_string())),
+            }
+        }
+        Err(timed_out(format!(
+            "no plan_result_t for request {request_id} on {} within {:.0} s: is the planner running?",
+            self.cfg.channels.plan_result,
+            self.cfg.plan_timeout.as_secs_f64()
+        )))
+    }
+
+    /// Grasp, lift and hold with a planned result; Ok(opening held) or why not.
+    fn execute(&mut self, plan: &plan_result_t) -> Result<f64, StepFailure> {
+        self.gripper(plan.opening, "opening the hand")?;
+        self.publish_trajectory(plan.transit.clone(), "moving to the pre-grasp pose")?;
+        self.publish_trajectory(plan.approach.clone(), "approaching the grasp")?;
+        let closed = self.gripper(0.0, "closing the hand")?;
+        self.publish_trajectory(plan.lift.clone(), "lifting")?;
+        let held = self.wait_robot_time(self.cfg.hold_seconds, "holding")?;
+        let min = self.robot.config().gripper.min_opening;
+        // Something between the fingers keeps them apart; an empty hand
+        // closes fully (the paper's check from the gripper opening).
+        let holding = held.gripper_opening > min + 2e-3;
+        if !holding {
+            let what = if closed.gripper_opening > min + 2e-3 {
+                "slipped out while lifting"
+            } else {
+                "was not caught"
+            };
+            return Err(fail(
+                pick_result_t::OUTCOME_SLIPPED,
+                format!(
+                    "the object {what}: the hand closed to {:.1} mm",
+                    held.gripper_opening * 1e3
+                ),
+            ));
+        }
+        Ok(held.gripper_opening)
+    }
+
+    /// Serves one pick request; never fails, the result says what happened.
+    pub fn serve(&mut self, request: &pick_request_t) -> pick_result_t {
+        let started = Instant::now();
+        let mut result = pick_result_t {
+            utime: 0,
+            request_id: request.request_id,
+            outcome: pick_result_t::OUTCOME_SUCCEEDED,
+            message: String::new(),
+            grasp: empty_hypothesis(),
+            duration: 0.0,
+        };
+        let outcome = self.pick(request, &mut result.grasp);
+        match outcome {
+            Ok(opening) => {
+                result.message =
+                    format!("holding the object, fingers {:.1} mm apart", opening * 1e3);
+            }
+            Err(f) => {
+                result.outcome = f.outcome;
+                result.message = f.message;
+            }
+        }
+        // Back to rest whatever happened, so that the next pick starts clean.
+        let home = self.robot.config().driver.home.clone();
+        if let Err(f) = self.move_to(&home, "returning home") {
+            tracing::warn!("executive: {}", f.message);
+        }
+        result.duration = started.elapsed().as_secs_f64();
+        result.utime = now_utime();
+        result
+    }
+
+    fn pick(
+        &mut self,
+        request: &pick_request_t,
+        grasp: &mut grasp_hypothesis_t,
+    ) -> Result<f64, StepFailure> {
+        if request.robot != self.robot.name() {
+            return Err(fail(
+                pick_result_t::OUTCOME_FAULT,
+                format!(
+                    "request for robot {:?}, this executive drives {}",
+                    request.robot,
+                    self.robot.name()
+                ),
+            ));
+        }
+        let status = self.refresh_status(self.cfg.status_timeout)?.clone();
+        if status.state == arm_status_t::STATE_FAULT {
+            return Err(fail(
+                pick_result_t::OUTCOME_FAULT,
+                format!("the arm is faulted: {}", status.fault_message),
+            ));
+        }
+        let views = self.collect_views()?;
+        let hypotheses = self.locate(request.request_id, &views)?;
+        if hypotheses.is_empty() {
+            return Err(fail(
+                pick_result_t::OUTCOME_NO_GRASP_FOUND,
+                format!("the locator found no grasp point in {} views", views.len()),
+            ));
+        }
+        let mut remaining = hypotheses;
+        let mut last_failure = None;
+        for attempt in 0..=self.cfg.retries {
+            if remaining.is_empty() {
+                break;
+            }
+            let home = self.robot.config().driver.home.clone();
+            let start = if attempt == 0 && self.viewpoints.is_empty() {
+                status.clone()
+            } else {
+                self.move_to(&home, "returning home before planning")?
+            };
+            let plan = self.plan(request.request_id, &start, &remaining)?;
+            match plan.outcome {
+                plan_result_t::OUTCOME_PLANNED => {}
+                plan_result_t::OUTCOME_UNREACHABLE => {
+                    return Err(fail(pick_result_t::OUTCOME_UNREACHABLE, plan.message))
+                }
+                _ => return Err(fail(pick_result_t::OUTCOME_PLANNING_FAILED, plan.message)),
+            }
+            *grasp = plan.grasp.clone();
+            match self.execute(&plan) {
+                Ok(o) => return Ok(o),
+                Err(f) if f.outcome == pick_result_t::OUTCOME_SLIPPED => {
+                    tracing::info!(
+                        "executive: attempt {attempt} failed ({}); trying the next hypothesis",
+                        f.message
+                    );
+                    let chosen = plan.chosen.max(0) as usize;
+                    remaining.drain(..=chosen.min(remaining.len() - 1));
+                    last_failure = Some(f);
+                    // Let go of whatever is half held before retrying.
+                    self.gripper(self.robot.config().gripper.max_opening, "opening the hand")?;
+                }
+                Err(f) => return Err(f),
+            }
+        }
+        Err(last_failure.unwrap_or_else(|| {
+            fail(
+                pick_result_t::OUTCOME_NO_GRASP_FOUND,
+                "no hypothesis left to try",
+            )
+        }))
+    }
+}
+
+/// Serves pick requests until `stop` is set.
+pub fn run_executive(
+    lcm: &Lcm,
+    cfg: ExecutiveConfig,
+    stop: &AtomicBool,
+) -> Result<ExecutiveStats, ExecutiveError> {
+    let requests: Subscription<pick_request_t> =
+        lcm.subscribe(&regex_quote(&cfg.channels.pick_request), 16)?;
+    let result_channel = cfg.channels.pick_result.clone();
+    let mut exec = Executive::new(lcm, cfg)?;
+    let mut stats = ExecutiveStats::default();
+    tracing::info!("executive: serving pick requests for {}", exec.robot.name());
+    while !stop.load(Ordering::Relaxed) {
+        let Some(item) = requests.recv_timeout(lcm, Duration::from_millis(100))? else {
+            continue;
+        };
+        let request = match item {
+            Ok(r) => r.message,
+            Err(e) => {
+                tracing::error!("executive: skipping a malformed pick request: {e}");
+                continue;
+            }
+        };
+        stats.requests += 1;
+        tracing::info!(
+            "executive: pick request {} for {}",
+            request.request_id,
+            request.robot
+        );
+        let result = exec.serve(&request);
+        if result.outcome == pick_result_t::OUTCOME_SUCCEEDED {
+            stats.succeeded += 1;
+        } else {
+            stats.failed += 1;
+        }
+        tracing::info!(
+            "executive: request {} outcome {}: {}",
+            result.request_id,
+            result.outcome,
+            result.message
+        );
+        lcm.publish(&result_channel, &result)?;
+    }
+    Ok(stats)
+}
+
+fn empty_hypothesis() -> grasp_hypothesis_t {
+    grasp_hypothesis_t {
+        position: [f64::NAN; 3],
+        log_likelihood: f64::NAN,
+        orientation: [0.0; 4],
+        wrist_angle: 0.0,
+        num_views: 0,
+    }
+}
+
+/// LCM subscriptions take GLib regexes; channel names are literal.
+fn regex_quote(channel: &str) -> String {
+    let mut out = String::with_capacity(channel.len());
+    for c in channel.chars() {
+        if !(c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+            out.push('\\');
+        }
+        out.push(c);
+    }
+    out
+}
+
+fn now_utime() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_micros() as i64)
+        .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn katana_viewpoints_see_the_work_point_from_different_elevations() {
+        let robot = Robot::load("stair1").unwrap();
+        let cfg = ExecutiveConfig::default();
+        let views = wrist_viewpoints(&robot, &cfg, "wrist").unwrap();
+        assert_eq!(views.len(), 2);
+        let mut centres = Vec::new();
+        for q in &views {
+            robot.check_limits(q).unwrap();
+            let cam = robot.camera("wrist", q).unwrap();
+            let px = cam.project(&cfg.look_at).expect("in front of the camera");
+            let i = cam.intrinsics();
+            // The work point is well inside the image.
+            assert!((px.x - i.cx).abs() < i.width as f64 / 4.0, "{px}");
+            assert!((px.y - i.cy).abs() < i.height as f64 / 4.0, "{px}");
+            centres.push(cam.centre());
+        }
+        // A baseline to triangulate over.
+        assert!((centres[0] - centres[1]).norm() > 0.05);
+    }
+
+    #[test]
+    fn channel_names_are_matched_literally() {
+        assert_eq!(regex_quote("STAIR1_ARM_STATUS"), "STAIR1_ARM_STATUS");
+        assert_eq!(regex_quote("a.b"), "a\\.b");
+    }
+}
