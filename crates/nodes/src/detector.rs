@@ -46,11 +46,12 @@ impl Default for DetectorNodeConfig {
     }
 }
 
-/// Why the node stopped working (per-image problems are [`ImageError`]s,
-/// which do not stop it).
+/// Why a node stopped working (shared by every node; per-message problems
+/// such as [`ImageError`]s do not stop it).
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
-    #[error("detector node config: {0}")]
+    /// The message names the node and the setting.
+    #[error("{0}")]
     Config(String),
     #[error(transparent)]
     Lcm(#[from] lcm::LcmError),
@@ -98,7 +99,7 @@ pub struct DetectorStats {
     pub dropped: u64,
 }
 
-fn now_utime() -> i64 {
+pub(crate) fn now_utime() -> i64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_micros() as i64)
@@ -244,16 +245,16 @@ pub fn run_detector(
 ) -> Result<DetectorStats, NodeError> {
     if !(cfg.threshold.is_finite() && (0.0..1.0).contains(&cfg.threshold)) {
         return Err(NodeError::Config(format!(
-            "threshold is {}, expected a probability in [0, 1)",
+            "detector node config: threshold is {}, expected a probability in [0, 1)",
             cfg.threshold
         )));
     }
     let mut extractor = vision::FeatureExtractor::new(detector::DEFAULT_PATCH)
-        .map_err(|e| NodeError::Config(e.to_string()))?;
+        .map_err(|e| NodeError::Config(format!("detector node config: {e}")))?;
     let expected = detector::model_layout(&extractor);
     if models.layout != expected {
         return Err(NodeError::Config(format!(
-            "the model's feature layout {:?} is not the detector's {:?}",
+            "detector node config: the model's feature layout {:?} is not the detector's {:?}",
             models.layout, expected
         )));
     }

@@ -5,9 +5,18 @@
 //! - [`detector`]: `image_t` in, `grasp_candidates_t` out (Sec. 3.3,
 //!   Eq. 1-2), with the image's camera model copied through so that the
 //!   locator needs no other message.
+//! - [`locator`]: `grasp_candidates_t` + `locate_request_t` in,
+//!   `grasp_hypotheses_t` out (Sec. 3.4-3.5, Eq. 9, counting algorithm).
+//! - [`planner`]: `plan_request_t` in, `plan_result_t` out (Sec. 5).
 
 pub mod detector;
+pub mod locator;
+pub mod planner;
 
+pub use self::planner::{plan_request, run_planner, PlannerNodeConfig, PlannerStats, Planners};
 pub use detector::{
     detect_image, run_detector, DetectorNodeConfig, DetectorStats, ImageError, NodeError,
+};
+pub use locator::{
+    locate_request, robot_grid, run_locator, LocateRequestError, LocatorNodeConfig, LocatorStats,
 };
