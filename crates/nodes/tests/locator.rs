@@ -32,7 +32,11 @@ fn camera(eye: [f64; 3]) -> PinholeCamera {
 /// The detector's message for view `k` at `utime`: a P = 0.9 candidate on
 /// the target's projection and a weaker one elsewhere.
 fn candidates(k: usize, utime: i64) -> grasp_candidates_t {
-    let cam = camera(EYES[k]);
+    candidates_from(EYES[k], utime)
+}
+
+fn candidates_from(eye: [f64; 3], utime: i64) -> grasp_candidates_t {
+    let cam = camera(eye);
     let px = cam.project(&Point3::from(TARGET)).expect("in front");
     let cand = |u: f64, v: f64, p: f64, a: f64| grasp_candidate_t {
         u,
@@ -112,6 +116,21 @@ fn three_views_of_a_point_locate_it_within_a_cell() {
     r.robot = "stair9".into();
     let e = locate_request(&cfg, &r, &images).unwrap_err();
     assert!(e.to_string().contains("stair9"), "{e}");
+}
+
+#[test]
+fn a_camera_low_over_the_table_lowers_the_grid_top_instead_of_failing() {
+    // 0.25 m up is inside the robot's grid (table top + 0.3 m).
+    let low = [0.3, 0.2, 0.25];
+    let msgs = [candidates(0, 1), candidates(1, 2), candidates_from(low, 3)];
+    let images: Vec<_> = msgs.iter().map(Ok).collect();
+    let out = locate_request(
+        &LocatorNodeConfig::default(),
+        &request(1, &[1, 2, 3]),
+        &images,
+    )
+    .unwrap();
+    assert_near_target(&out, 0.01);
 }
 
 /// Runs the node while `feed` publishes, returning its stats and answers.
