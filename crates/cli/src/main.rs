@@ -2,7 +2,9 @@
 
 mod bench;
 mod bus;
+mod demo_cmd;
 mod eval_locate;
+mod launch;
 mod log_dump;
 mod netns;
 mod node_cmd;
@@ -53,6 +55,13 @@ enum Command {
     /// Find grasp points in images: writes each image's probability heat map
     /// with the best candidates marked, and prints the candidates as JSON.
     Detect(train_cmd::DetectArgs),
+    /// The main job: the whole stack as separate processes over LCM picking
+    /// up objects in the simulator; prints a table like the paper's Table 1
+    /// and writes snapshots and a JSON report.
+    Demo(demo_cmd::DemoArgs),
+    /// Start the processes of a launch file, prefix their logs, restart
+    /// those configured to, stop them all on Ctrl-C.
+    Launch(launch::LaunchArgs),
     /// Plan a pick (Sec. 5): hand pose, IK, PRM to the pre-grasp, straight
     /// approach and lift; prints the trajectories and writes a picture.
     Plan(plan_cmd::PlanArgs),
@@ -163,6 +172,8 @@ fn main() -> Result<()> {
         Command::Spy(args) => spy::run_spy(&args),
         Command::Node { command } => node_cmd::run(&command),
         Command::Plan(args) => plan_cmd::run(&args),
+        Command::Demo(args) => demo_cmd::run_demo(&args),
+        Command::Launch(args) => launch::run(&args),
         Command::Synth(args) => synth_cmd::run(&args),
         Command::Train(args) => train_cmd::train(&args),
         Command::Eval(args) => train_cmd::eval(&args),

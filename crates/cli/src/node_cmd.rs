@@ -13,6 +13,9 @@ pub enum NodeCommand {
     /// `grasp_candidates_t` on --candidates-channel, with the camera model
     /// copied through. Malformed images are logged and skipped.
     Detector(DetectorArgs),
+    /// The executive: serves pick_request_t (views, locate, plan, grasp,
+    /// lift, hold check) and publishes pick_result_t.
+    Executive(crate::demo_cmd::ExecutiveArgs),
     /// The 3-D locator (Sec. 3.4-3.5): keeps the recent `grasp_candidates_t`
     /// and answers every `locate_request_t` with a `grasp_hypotheses_t` once
     /// the listed images are all in (empty after --request-timeout, or when
@@ -53,6 +56,7 @@ pub struct DetectorArgs {
 pub fn run(command: &NodeCommand) -> Result<()> {
     match command {
         NodeCommand::Detector(args) => detector(args),
+        NodeCommand::Executive(args) => crate::demo_cmd::run_executive(args),
         NodeCommand::Locator(args) => locator(args),
         NodeCommand::Planner(args) => planner(args),
     }

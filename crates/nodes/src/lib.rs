@@ -5,11 +5,15 @@
 //! - [`detector`]: `image_t` in, `grasp_candidates_t` out (Sec. 3.3,
 //!   Eq. 1-2), with the image's camera model copied through so that the
 //!   locator needs no other message.
+//! - [`executive`]: serves `pick_request_t`: views, locate, plan, grasp,
+//!   lift, hold check, `pick_result_t` (Sec. 6), every wait with a timeout
+//!   naming the process that did not answer.
 //! - [`locator`]: `grasp_candidates_t` + `locate_request_t` in,
 //!   `grasp_hypotheses_t` out (Sec. 3.4-3.5, Eq. 9, counting algorithm).
 //! - [`planner`]: `plan_request_t` in, `plan_result_t` out (Sec. 5).
 
 pub mod detector;
+pub mod executive;
 pub mod locator;
 pub mod planner;
 
