@@ -55,7 +55,9 @@ pub struct GraspPlan {
     /// Index of the grasp label used.
     pub label: usize,
     pub target: GraspTarget,
-    /// Joint configurations: above the object, at the grasp, lifted.
+    /// Joint configurations: high above the pre-grasp (if reachable), at
+    /// the pre-grasp stand-off, at the grasp, lifted.
+    pub above: Option<Vec<f64>>,
     pub pregrasp: Vec<f64>,
     pub grasp: Vec<f64>,
     pub lifted: Vec<f64>,
@@ -302,6 +304,45 @@ fn ik_options() -> IkOptions {
     }
 }
 
+/// Whether the arm's link capsules at `q` would pass through the table or
+/// a fixture (the IK knows nothing of the world; the hand's way in past
+/// the object is [`hand_collides`]'s business).
+fn arm_collides(sim: &Sim, q: &[f64]) -> bool {
+    use rapier3d::parry::query::intersection_test;
+    use rapier3d::parry::shape::Capsule;
+    let Ok(caps) = sim.robot().link_capsules(q) else {
+        return true;
+    };
+    // The base stands on the table by design.
+    let caps: Vec<_> = caps
+        .into_iter()
+        .filter(|c| sim.robot().config().links[c.link].frame > 0)
+        .collect();
+    sim.world.physics.colliders.iter().any(|(_, col)| {
+        if !col
+            .collision_groups()
+            .memberships
+            .contains(crate::world::GROUP_STATIC)
+        {
+            return false;
+        }
+        caps.iter().any(|c| {
+            let shape = Capsule::new(
+                crate::convert::point(&c.a),
+                crate::convert::point(&c.b),
+                c.radius as f32,
+            );
+            intersection_test(
+                &rapier3d::math::Pose::IDENTITY,
+                &shape,
+                col.position(),
+                col.shape(),
+            )
+            .is_ok_and(|r| r.intersecting)
+        })
+    })
+}
+
 /// IK for `target` with the fingers' closing axis pointing the requested way
 /// (the IK treats its sign as free; a three-finger hand's is not). `None`
 /// when only the wrong sign is reachable.
@@ -353,7 +394,14 @@ pub fn plan(sim: &Sim, options: &PickOptions) -> Result<GraspPlan, SimError> {
             position: target.position - target.approach.into_inner() * options.standoff,
             ..target
         };
-        let pregrasp = match solve_signed(robot, &pre, &q0) {
+        // First above the pre-grasp, so that the joint-space move from
+        // wherever the arm is does not sweep through the object.
+        let high = GraspTarget {
+            position: pre.position + Vector3::z() * 0.15,
+            ..pre
+        };
+        let above = solve_signed(robot, &high, &q0).ok().flatten();
+        let pregrasp = match solve_signed(robot, &pre, above.as_deref().unwrap_or(&q0)) {
             Ok(Some(q)) => q,
             Ok(None) => continue,
             Err(e) => {
@@ -369,6 +417,9 @@ pub fn plan(sim: &Sim, options: &PickOptions) -> Result<GraspPlan, SimError> {
                 continue;
             }
         };
+        if arm_collides(sim, &pregrasp) || arm_collides(sim, &grasp) {
+            continue;
+        }
         // Lifted: straight up; if the hand cannot keep its approach that
         // high (a 5-dof arm's workspace is small), tilt it towards level.
         let up = target.position + Vector3::z() * options.lift;
@@ -398,6 +449,7 @@ pub fn plan(sim: &Sim, options: &PickOptions) -> Result<GraspPlan, SimError> {
         return Ok(GraspPlan {
             label,
             target,
+            above,
             pregrasp,
             grasp,
             lifted,
@@ -577,7 +629,14 @@ pub fn run_pick_observed(
     report.plan = Some(plan.clone());
     let steps: Result<(), String> = (|| {
         gripper(sim, plan.opening, g.max_force, 0.1, obs)?;
-        move_through(sim, 1, std::slice::from_ref(&plan.pregrasp), obs)?;
+        let mut to_pre = Vec::new();
+        to_pre.extend(plan.above.clone());
+        if let Some(a) = &plan.above {
+            to_pre.extend(cartesian_path(sim, &plan.target, a, &plan.pregrasp, 4));
+        } else {
+            to_pre.push(plan.pregrasp.clone());
+        }
+        move_through(sim, 1, &to_pre, obs)?;
         let down = cartesian_path(sim, &plan.target, &plan.pregrasp, &plan.grasp, 4);
         move_through(sim, 2, &down, obs)?;
         // Close all the way: the fingers stop on the object, squeezing
