@@ -28,12 +28,13 @@ pub const DISPARITY_SIGMA: f64 = 0.15;
 pub const TEXTURE_THRESHOLD: f64 = 0.012;
 pub const TEXTURE_WINDOW: usize = 7;
 
-/// Fast settings for the cameras (sim frame rates).
+/// Fast settings for the cameras (sim frame rates); 2x2 light samples keep
+/// soft shadows from turning into speckle the detector would read as texture.
 pub fn camera_options(seed: u64) -> RenderOptions {
     RenderOptions {
         seed,
         antialias: 1,
-        area_light_samples: 1,
+        area_light_samples: 2,
         max_depth: 2,
         exposure: 1.0,
         shadows: true,

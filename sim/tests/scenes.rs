@@ -1,0 +1,220 @@
+//! The scenes (table, boxes, dishwasher), user meshes, bad input, pacing,
+//! and the pictures (snapshots, GIF).
+
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use kinematics::Robot;
+use objects::ObjectClass;
+use sim::node::{NodeOptions, SimNode};
+use sim::view::{self, View};
+use sim::{ObjectSpec, SceneKind, Sim, SimError, SimOptions};
+
+fn build(robot: &str, scene: SceneKind, object: ObjectSpec, seed: u64) -> Sim {
+    Sim::new(
+        Robot::load(robot).unwrap(),
+        SimOptions::new(scene, object, seed),
+    )
+    .unwrap()
+}
+
+fn lowest_z(sim: &Sim, i: usize) -> f64 {
+    let o = &sim.world.objects[i];
+    let pose = sim.object_pose(i).unwrap();
+    o.model
+        .parts
+        .iter()
+        .flat_map(|p| p.mesh.positions().iter().map(|v| (pose * v).z))
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn objects_rest_on_their_supports_in_every_scene() {
+    for robot in ["stair1", "stair2"] {
+        let top = Robot::load(robot).unwrap().config().table.top_z;
+        for scene in SceneKind::ALL {
+            let mut s = build(robot, scene, ObjectSpec::Class(ObjectClass::Mug), 4);
+            s.run_for(1.0);
+            let support = match scene {
+                SceneKind::Table => top,
+                SceneKind::Boxes => {
+                    let b = &s.world.fixtures[0];
+                    b.pose.translation.z + b.half_extents.z
+                }
+                // The rack floor's top.
+                SceneKind::Dishwasher => {
+                    let f = &s.world.fixtures[0];
+                    f.pose.translation.z + f.half_extents.z
+                }
+            };
+            let z = lowest_z(&s, 0);
+            assert!(
+                (z - support).abs() < 0.004,
+                "{robot} {scene:?}: object at {z}, support at {support}"
+            );
+            let v = &s.ground_truth().objects[0].linear_velocity;
+            assert!(
+                v.iter().all(|c| c.abs() < 0.01),
+                "{robot} {scene:?} still moving: {v:?}"
+            );
+            if scene == SceneKind::Dishwasher {
+                assert!(s.world.objects.len() >= 3, "a rack with several items");
+                assert!(s.world.fixtures.len() > 5, "floor, walls and tines");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_user_mesh_becomes_an_object() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("block.obj");
+    // A 4 x 3 x 6 cm block standing on z = 0.
+    let (x, y, z) = (0.02, 0.015, 0.06);
+    let mut obj = String::new();
+    for (i, j, k) in [
+        (-1., -1., 0.),
+        (1., -1., 0.),
+        (1., 1., 0.),
+        (-1., 1., 0.),
+        (-1., -1., 1.),
+        (1., -1., 1.),
+        (1., 1., 1.),
+        (-1., 1., 1.),
+    ] {
+        obj += &format!("v {} {} {}\n", i * x, j * y, k * z);
+    }
+    for f in [
+        "1 3 2", "1 4 3", "5 6 7", "5 7 8", "1 2 6", "1 6 5", "2 3 7", "2 7 6", "3 4 8", "3 8 7",
+        "4 1 5", "4 5 8",
+    ] {
+        obj += &format!("f {f}\n");
+    }
+    std::fs::write(&path, obj).unwrap();
+    let spec: ObjectSpec = path.to_str().unwrap().parse().unwrap();
+    let mut s = build("stair1", SceneKind::Table, spec, 2);
+    s.run_for(0.5);
+    assert_eq!(s.world.objects[0].model.name, "block");
+    let z = lowest_z(&s, 0);
+    assert!(z.abs() < 0.003, "{z}");
+    assert!(s.world.objects[0].mass > 0.0);
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_panic() {
+    assert!(matches!(
+        "spork".parse::<ObjectSpec>(),
+        Err(SimError::UnknownObject { .. })
+    ));
+    assert!(matches!(
+        "kitchen".parse::<SceneKind>(),
+        Err(SimError::UnknownScene(_))
+    ));
+    let robot = Robot::load("stair1").unwrap();
+    let missing = ObjectSpec::File("/nonexistent/thing.obj".into());
+    assert!(Sim::new(robot.clone(), SimOptions::new(SceneKind::Table, missing, 0)).is_err());
+    let mut o = SimOptions::new(SceneKind::Table, ObjectSpec::Class(ObjectClass::Mug), 0);
+    o.world.dt = f64::NAN;
+    assert!(Sim::new(robot.clone(), o).is_err());
+    let mut o = SimOptions::new(SceneKind::Table, ObjectSpec::Class(ObjectClass::Mug), 0);
+    o.world.solver_iterations = 0;
+    assert!(Sim::new(robot, o).is_err());
+}
+
+#[test]
+fn runs_faster_than_real_time_unless_paced() {
+    let lcm = lcm::Lcm::new("memq://").unwrap();
+    let fast = build(
+        "stair1",
+        SceneKind::Table,
+        ObjectSpec::Class(ObjectClass::Eraser),
+        1,
+    );
+    let mut node = SimNode::new(
+        fast,
+        &lcm,
+        NodeOptions {
+            duration: Some(1.0),
+            camera_rate_hz: 0.0,
+            ..NodeOptions::default()
+        },
+    )
+    .unwrap();
+    let s = node.run(&AtomicBool::new(false)).unwrap();
+    assert!((s.sim_time - 1.0).abs() < 0.01, "{}", s.sim_time);
+    assert!(s.wall_time < 1.0, "1 s simulated took {} s", s.wall_time);
+
+    let paced = build(
+        "stair1",
+        SceneKind::Table,
+        ObjectSpec::Class(ObjectClass::Eraser),
+        1,
+    );
+    let mut node = SimNode::new(
+        paced,
+        &lcm,
+        NodeOptions {
+            duration: Some(0.3),
+            realtime: true,
+            camera_rate_hz: 0.0,
+            ..NodeOptions::default()
+        },
+    )
+    .unwrap();
+    let t = Instant::now();
+    let s = node.run(&AtomicBool::new(false)).unwrap();
+    let wall = t.elapsed().as_secs_f64();
+    assert!(wall >= 0.29, "paced 0.3 s took {wall} s");
+    assert!(s.sim_time >= 0.29);
+}
+
+#[test]
+fn snapshots_and_a_gif_of_the_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let lcm = lcm::Lcm::new("memq://").unwrap();
+    let s = build(
+        "stair2",
+        SceneKind::Dishwasher,
+        ObjectSpec::Class(ObjectClass::Mug),
+        1,
+    );
+    let view = View {
+        width: 96,
+        height: 72,
+        ..View::default_for(&s)
+    };
+    let mut node = SimNode::new(
+        s,
+        &lcm,
+        NodeOptions {
+            duration: Some(0.5),
+            camera_rate_hz: 0.0,
+            snapshot_every: Some(0.25),
+            snapshot_dir: Some(dir.path().to_path_buf()),
+            snapshot_view: Some(view),
+            ..NodeOptions::default()
+        },
+    )
+    .unwrap();
+    let summary = node.run(&AtomicBool::new(false)).unwrap();
+    assert_eq!(summary.snapshots, 3, "t = 0, 0.25, 0.5");
+    let mut pngs: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    pngs.sort();
+    let img = image::open(&pngs[0]).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (96, 72));
+    // The rack and the objects are in view: the image is not one colour.
+    let first = img.get_pixel(0, 0);
+    assert!(img.pixels().filter(|p| *p != first).count() > 1000);
+
+    let sim = node.into_sim();
+    let frames: Vec<_> = (0..3)
+        .map(|_| view::snapshot(&sim, &view, &view::camera_options(0)).unwrap())
+        .collect();
+    let gif = dir.path().join("pick.gif");
+    view::save_gif(&frames, &gif, 100).unwrap();
+    let bytes = std::fs::read(&gif).unwrap();
+    assert_eq!(&bytes[..6], b"GIF89a");
+}
