@@ -16,7 +16,7 @@ use crate::{Sim, SimError};
 pub const MIN_COVER: f64 = 0.006;
 
 /// Fingertips stop this far above the surface the object rests on, metres.
-pub const TIP_CLEARANCE: f64 = 0.001;
+pub const TIP_CLEARANCE: f64 = 0.0002;
 
 /// How a pick goes.
 #[derive(Debug, Clone, PartialEq)]

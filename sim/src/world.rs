@@ -504,6 +504,9 @@ pub fn add_object(
 /// coarse for thin parts (a 7 mm pencil across 48 voxels of its length).
 const CONVEX_ENOUGH: f64 = 0.85;
 
+/// VHACD resolution for parts less than a twentieth as thick as they are long.
+const THIN_PART_RESOLUTION: u32 = 160;
+
 /// The object's contact shape: a compound of per-part convex pieces.
 fn collision_shape(
     model: &ObjectModel,
@@ -524,8 +527,32 @@ fn collision_shape(
                 continue;
             }
         }
+        // VHACD voxelises the longest side: a thin part (a fork, a key) needs
+        // finer voxels or it comes out several millimetres too fat.
+        // Thickness of a plate-like part: twice its volume over its area.
+        let (lo, hi) = part.mesh.bounds();
+        let longest = (hi - lo).max().max(1e-9);
+        let pos = part.mesh.positions();
+        let area: f64 = part
+            .mesh
+            .triangles()
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| pos[i as usize]);
+                (b - a).cross(&(c - a)).norm() / 2.0
+            })
+            .sum();
+        let thickness = solid.map_or(longest, |v| 2.0 * v / area.max(1e-12));
+        let params = if thickness < longest * 0.05 {
+            DecompositionParams {
+                resolution: params.resolution.max(THIN_PART_RESOLUTION),
+                ..*params
+            }
+        } else {
+            *params
+        };
         let decomposed =
-            objects::physics::convex_decomposition_cached(&part.mesh, params, cache_dir)
+            objects::physics::convex_decomposition_cached(&part.mesh, &params, cache_dir)
                 .ok()
                 .and_then(|(d, _)| d.shape());
         match (decomposed, hull) {

@@ -20,14 +20,11 @@ const KNOWN_FAILURES: &[(&str, &str, &str)] = &[
     ("stair2", "plate", "lying flat, the rim grasp needs the hand below the table edge the WAM cannot reach"),
     ("stair1", "bowl", "the rim is the only part that fits the hand and the palm meets the rim first (Sec. 6.3: bowls)"),
     ("stair2", "bowl", "rim grasp from above: the three-finger pair lands on the curved rim and squeezes it out (Sec. 6.3)"),
-    ("stair1", "spoon", "flat on the table: the handle is thinner than the fingertips' clearance above the table (Sec. 6.3)"),
-    ("stair2", "spoon", "flat on the table: the handle is thinner than the fingertips' clearance above the table (Sec. 6.3)"),
-    ("stair1", "fork", "flat on the table, as a spoon (Sec. 6.3)"),
-    ("stair2", "fork", "flat on the table, as a spoon (Sec. 6.3)"),
-    ("stair1", "keys", "a flat bunch 2-3 mm thick: the plates close over it"),
-    ("stair2", "keys", "a flat bunch 2-3 mm thick: the plates close over it"),
-    ("stair2", "coiled-wire", "the coil's turns are thinner than the WAM fingertips' clearance; the fingers close over them"),
-    ("stair2", "duct-tape", "the wall fits the hand, but the pair of fingers inside the roll meets its curve"),
+    ("stair1", "spoon", "flat on the table, 2-3 mm thick: the closing plates pass over it (Sec. 6.3: spoons)"),
+    ("stair1", "fork", "flat on the table, 2.5 mm thick: the closing plates pass over it"),
+    ("stair2", "fork", "flat on the table, 2.5 mm thick: the closing fingers pass over it"),
+    ("stair1", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
+    ("stair2", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     // Not physical limits: the scripted side grasp of a stem knocks the
     // glass over on the way in. Open work (see sim/README.md).
     ("stair2", "martini-glass", "scripted side approach to the stem knocks the glass over"),
@@ -103,8 +100,9 @@ fn scripted_grasps_succeed_except_where_physics_says_no() {
         );
         // The floor reached so far (the issue asks for all training classes
         // and 12 novel ones; see KNOWN_FAILURES for the gap).
-        assert!(training >= 3, "{robot}: {training} training classes");
-        assert!(novel >= 9, "{robot}: {novel} novel classes");
+        let (t_min, n_min) = if *robot == "stair1" { (4, 10) } else { (3, 12) };
+        assert!(training >= t_min, "{robot}: {training} training classes");
+        assert!(novel >= n_min, "{robot}: {novel} novel classes");
     }
     assert!(surprises.is_empty(), "{}", surprises.join("\n"));
 }
