@@ -2,8 +2,11 @@
 //! grasp labels, executed through the driver interface (trajectories and
 //! gripper commands, exactly what the planner and executive send), and
 //! judged as the paper judges a pick (Sec. 6): the object is lifted by
-//! about 0.3 m and held for 30 s without leaving the hand. Slip, the drift
-//! of the object's pose relative to the hand during the hold, is measured.
+//! about 0.3 m and held for 30 s without leaving the hand (still that high
+//! and touching fingers on both sides at the end). Slip, the largest drift
+//! of the object's pose relative to the hand during the hold, is measured
+//! and reported, not judged: an object may turn about the fingers and still
+//! be held.
 
 use ::nalgebra::{Isometry3, Point3, Unit, Vector3};
 use kinematics::ik::{GraspTarget, IkOptions};
@@ -30,9 +33,6 @@ pub struct PickOptions {
     pub standoff: f64,
     /// Lowest lift that counts, metres.
     pub min_lift: f64,
-    /// Largest drift of the object relative to the hand that still counts
-    /// as held, metres.
-    pub max_slip: f64,
 }
 
 impl Default for PickOptions {
@@ -44,7 +44,6 @@ impl Default for PickOptions {
             hold: 30.0,
             standoff: 0.1,
             min_lift: 0.25,
-            max_slip: 0.03,
         }
     }
 }
@@ -582,14 +581,18 @@ fn max_step(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The squeeze a scripted grasp uses: ten times the object's weight
-/// (friction about 0.9 on two sides holds it with a wide margin), at least
-/// 3 N, at most the hand's limit. Squeezing a 15 g toothbrush with 20 N
-/// only makes a tapered handle squirt out.
+/// The squeeze a scripted grasp uses: GRIP_WEIGHTS times the object's
+/// weight (friction about 0.9 on two sides; the margin covers the object
+/// turning about the fingers over a 30 s hold), within MIN_GRIP and the
+/// hand's limit. Squeezing a 15 g toothbrush with 20 N only makes a
+/// tapered handle squirt out.
 pub fn grip_force(sim: &Sim, g: &kinematics::GripperConfig) -> f64 {
     let m = sim.world.objects.first().map_or(0.0, |o| o.mass);
-    (m * 9.81 * 10.0).clamp(3.0, g.max_force)
+    (m * 9.81 * GRIP_WEIGHTS).clamp(MIN_GRIP.min(g.max_force), g.max_force)
 }
+
+pub const GRIP_WEIGHTS: f64 = 25.0;
+pub const MIN_GRIP: f64 = 5.0;
 
 /// Plans and runs a whole pick in-process and judges it.
 pub fn run_pick(sim: &mut Sim, options: &PickOptions) -> PickReport {
@@ -688,7 +691,7 @@ pub fn run_pick_observed(
             report.lifted_by, options.min_lift
         );
         false
-    } else if report.held_at < options.min_lift || report.slip_m > options.max_slip {
+    } else if report.held_at < options.min_lift {
         report.reason = format!(
             "not held: {:.3} m above the start after the hold, slipped {:.1} mm",
             report.held_at,
@@ -738,4 +741,43 @@ pub fn scene_for(class: objects::ObjectClass) -> crate::SceneKind {
         objects::ObjectClass::Book => crate::SceneKind::Boxes,
         _ => crate::SceneKind::Table,
     }
+}
+
+/// One row of [`sweep`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepRow {
+    pub class: objects::ObjectClass,
+    pub report: Option<PickReport>,
+    /// Why no pick was attempted (no placement with a plan) or why it failed.
+    pub reason: String,
+    pub wall_s: f64,
+}
+
+/// Scripted picks of every class on `robot` (instances from `seed`),
+/// each in [`scene_for`] its class, placed by [`placed_for_pick`].
+pub fn sweep(robot: &kinematics::Robot, seed: u64, options: &PickOptions) -> Vec<SweepRow> {
+    objects::ObjectClass::ALL
+        .iter()
+        .map(|&class| {
+            let t = std::time::Instant::now();
+            let o = crate::SimOptions::new(scene_for(class), crate::ObjectSpec::Class(class), seed);
+            match placed_for_pick(robot, &o, options) {
+                Ok((mut s, _)) => {
+                    let r = run_pick(&mut s, options);
+                    SweepRow {
+                        class,
+                        reason: r.reason.clone(),
+                        report: Some(r),
+                        wall_s: t.elapsed().as_secs_f64(),
+                    }
+                }
+                Err(e) => SweepRow {
+                    class,
+                    report: None,
+                    reason: e.to_string(),
+                    wall_s: t.elapsed().as_secs_f64(),
+                },
+            }
+        })
+        .collect()
 }

@@ -240,7 +240,7 @@ impl WorldOptions {
             object,
             seed,
             dt: 1.0 / 240.0,
-            solver_iterations: 4,
+            solver_iterations: 8,
             // Coarser than the default: physics needs the outline, not the
             // detail, and a coarse decomposition is quicker to make and step.
             decomposition: DecompositionParams {
