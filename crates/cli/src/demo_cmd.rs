@@ -151,6 +151,8 @@ struct Trial {
     error: Option<f64>,
     /// The simulator's judgement: lifted and in the hand at the end.
     lifted: bool,
+    /// How far the object rose from its resting pose, metres.
+    rise: Option<f64>,
     duration: f64,
 }
 
@@ -220,11 +222,19 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     );
     let channels = StackChannels::default();
     let stop = launch::stop_flag();
-    let mut sup = Supervisor::new(vec![("LCM_DEFAULT_URL".into(), url.clone())])?;
+    // Errors in the children's logs without anyhow's backtraces (panics
+    // still get theirs when RUST_BACKTRACE asks for them).
+    let env = vec![
+        ("LCM_DEFAULT_URL".into(), url.clone()),
+        ("RUST_LIB_BACKTRACE".into(), "0".into()),
+    ];
+    let mut sup = Supervisor::new(env)?;
+    // A node that dies here has a reason that a restart will not fix (a
+    // bad model path, an unreachable view): the demo stops and says so.
     let node = |name: &str, args: Vec<String>| ProcessSpec {
         name: name.into(),
         args,
-        restart: true,
+        restart: false,
     };
     sup.start(node(
         "detector",
@@ -299,7 +309,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             restart: false,
         })?;
         let trial = run_trial(
-            &lcm, &status, &truth, &results, args, &robot, &object, seed, k,
+            &lcm, &mut sup, &status, &truth, &results, args, &robot, &object, seed, k,
         )?;
         sup.stop(&sim_name);
         eprintln!(
@@ -312,9 +322,6 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             ))
         );
         trials.push(trial);
-        for (name, st) in sup.poll()? {
-            tracing::warn!("demo: {name} exited ({st})");
-        }
     }
     sup.stop_all();
     report(args, &trials)
@@ -323,6 +330,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
 #[allow(clippy::too_many_arguments)]
 fn run_trial(
     lcm: &Lcm,
+    sup: &mut Supervisor,
     status: &lcm::Subscription<arm_status_t>,
     truth: &lcm::Subscription<sim_ground_truth_t>,
     results: &lcm::Subscription<pick_result_t>,
@@ -352,7 +360,14 @@ fn run_trial(
             }
         }
     }
-    let first_truth = first_truth.expect("loop ends with it");
+    // Let the object settle on the table before taking its starting pose.
+    let settle = Instant::now() + Duration::from_millis(500);
+    let mut first_truth = first_truth.expect("loop ends with it");
+    while Instant::now() < settle {
+        if let Some(Ok(t)) = truth.recv_timeout(lcm, Duration::from_millis(50))? {
+            first_truth = t.message;
+        }
+    }
     let request_id = k as i64 + 1;
     lcm.publish(
         "PICK_REQUEST",
@@ -372,6 +387,7 @@ fn run_trial(
         if Instant::now() > deadline {
             break None;
         }
+        check_processes(sup)?;
         match results.recv_timeout(lcm, Duration::from_millis(200))? {
             Some(Ok(r)) if r.message.request_id == request_id => break Some(r.message),
             _ => {}
@@ -379,6 +395,16 @@ fn run_trial(
     };
     // The simulator's judgement, at the end of the hold (Sec. 6: lifted by
     // about 1 ft and still in the hand).
+    let rise = match (first_truth.objects.first(), last_truth.objects.first()) {
+        (Some(o0), Some(o1)) => match (
+            camera::pose_from_lcm(&o0.pose),
+            camera::pose_from_lcm(&o1.pose),
+        ) {
+            (Ok(a), Ok(b)) => Some(b.translation.z - a.translation.z),
+            _ => None,
+        },
+        _ => None,
+    };
     let (lifted, error) = match (
         &result,
         first_truth.objects.first(),
@@ -417,8 +443,17 @@ fn run_trial(
         message,
         error,
         lifted,
+        rise,
         duration: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Fails when a process of the stack has exited, naming it.
+fn check_processes(sup: &mut Supervisor) -> Result<()> {
+    if let Some((name, status)) = sup.poll()?.into_iter().next() {
+        bail!("the {name} process exited ({status}); its log is above, prefixed [{name}]");
+    }
+    Ok(())
 }
 
 /// Distance from `point` to the nearest grasp label of the trial's object.
@@ -477,6 +512,7 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
             json!({
                 "object": t.object, "seed": t.seed, "outcome": outcome_name(t.outcome),
                 "message": t.message, "grasp_error_m": t.error, "sim_lifted": t.lifted,
+                "object_rise_m": t.rise,
                 "duration_s": t.duration,
             })
         })

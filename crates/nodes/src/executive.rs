@@ -66,10 +66,10 @@ pub struct ExecutiveConfig {
     pub camera: Option<String>,
     /// Point the wrist camera looks at from each viewpoint, base frame.
     pub look_at: Point3<f64>,
-    /// Wrist-camera viewpoints as elevation angles (degrees above the
-    /// table) of the viewing direction, all at `view_distance` from
-    /// `look_at`. Two or more give the locator a baseline (Sec. 3.4).
-    pub view_elevations_deg: Vec<f64>,
+    /// How many wrist-camera views to take (at least two: the locator
+    /// triangulates, Sec. 3.4); see [`wrist_viewpoints`].
+    pub views: usize,
+    /// Distance from the tool to `look_at` at a viewpoint, metres.
     pub view_distance: f64,
     /// Waits, in wall-clock seconds.
     pub status_timeout: Duration,
@@ -97,8 +97,12 @@ impl Default for ExecutiveConfig {
             channels: StackChannels::default(),
             camera: None,
             look_at: Point3::new(0.39, 0.0, 0.03),
-            view_elevations_deg: vec![65.0, 45.0],
-            view_distance: 0.25,
+            views: 2,
+            // With the wrist camera converging 0.35 m ahead of the tool,
+            // the camera is about 0.46 m from the work point: far enough
+            // for a 0.3 m object to fit the frame, as in the training
+            // images (`objects::SceneOptions::distance`).
+            view_distance: 0.35,
             status_timeout: Duration::from_secs(5),
             image_timeout: Duration::from_secs(10),
             locate_timeout: Duration::from_secs(20),
@@ -140,53 +144,155 @@ fn timed_out(message: impl Into<String>) -> StepFailure {
     fail(pick_result_t::OUTCOME_TIMED_OUT, message)
 }
 
-/// Joint configurations from which the wrist camera sees `look_at`: for
-/// each elevation, the hand is placed so that the point the camera looks at
-/// along the approach is `look_at`, in the arm's vertical plane through it
-/// (all a 5-dof arm can orient).
+/// Smallest angle between two wrist-camera views as seen from the work point.
+pub const MIN_VIEW_SEPARATION_DEG: f64 = 20.0;
+
+/// Joint configurations from which the wrist camera sees `look_at`, as far
+/// apart as the arm allows. A 5-dof arm can only look along its vertical
+/// plane through the work point, and the Katana reaches a narrow band of
+/// elevations there; but its camera sits off the tool axis, so turning the
+/// wrist about the approach swings the camera to either side. The
+/// candidates are every reachable (elevation, distance, wrist turn); the
+/// first two views are the pair seen furthest apart from `look_at`, each
+/// further view the candidate furthest from those chosen. Fewer than
+/// `MIN_VIEW_SEPARATION_DEG` between two views is an error: the locator's
+/// depth error grows quickly as the views' rays become parallel (Sec. 3.4).
 pub fn wrist_viewpoints(
     robot: &Robot,
     cfg: &ExecutiveConfig,
     camera: &str,
 ) -> Result<Vec<Vec<f64>>, ExecutiveError> {
-    let cam = robot
-        .config()
-        .cameras
-        .iter()
-        .find(|c| c.name == camera)
-        .ok_or_else(|| {
-            ExecutiveError::Config(format!("robot {} has no camera {camera}", robot.name()))
-        })?;
-    // The camera looks at this point of the tool frame (its mount's target).
-    let ahead = Vector3::from(cam.look_at);
+    if robot.config().cameras.iter().all(|c| c.name != camera) {
+        return Err(ExecutiveError::Config(format!(
+            "robot {} has no camera {camera}",
+            robot.name()
+        )));
+    }
+    if cfg.views < 2 {
+        return Err(ExecutiveError::Config(format!(
+            "views is {}, expected at least 2 wrist-camera views to triangulate from",
+            cfg.views
+        )));
+    }
     let radial = Unit::try_new(Vector3::new(cfg.look_at.x, cfg.look_at.y, 0.0), 1e-9)
         .unwrap_or(Vector3::x_axis());
-    let mut seed = robot.config().driver.home.clone();
-    let mut out = Vec::new();
-    for (k, elevation) in cfg.view_elevations_deg.iter().enumerate() {
-        let e = elevation.to_radians();
+    let home = robot.config().driver.home.clone();
+    struct View {
+        q: Vec<f64>,
+        seen_from: Unit<Vector3<f64>>,
+        // How far the camera's distance is from the configured one.
+        distance_off: f64,
+    }
+    let mut candidates: Vec<View> = Vec::new();
+    for (k, elevation) in (10..=85).step_by(5).enumerate() {
+        let e = (elevation as f64).to_radians();
         // Looking outwards and down at the elevation angle.
         let approach = Unit::new_normalize(radial.into_inner() * e.cos() - Vector3::z() * e.sin());
-        let tool = cfg.look_at - approach.into_inner() * (cfg.view_distance.max(ahead.z));
-        let target = GraspTarget {
-            position: tool,
-            approach,
-            closing: None,
-        };
-        let opts = IkOptions {
-            rng_seed: k as u64,
-            ..IkOptions::default()
-        };
-        let sol = robot.ik(&target, &seed, &opts).map_err(|e| {
-            ExecutiveError::Config(format!(
-                "viewpoint {k} (elevation {elevation} degrees, {:.2} m from {:?}): {e}",
-                cfg.view_distance, cfg.look_at
-            ))
-        })?;
-        seed = sol.q.clone();
-        out.push(sol.q);
+        // Fingers closing across the arm's plane keep the camera in it;
+        // closing within it puts the camera to one side or the other.
+        let across = Unit::new_normalize(radial.cross(&Vector3::z()));
+        let within = Unit::new_normalize(approach.cross(&across));
+        for d in [
+            cfg.view_distance,
+            cfg.view_distance * 0.85,
+            cfg.view_distance * 1.15,
+        ] {
+            for closing in [across, within, -within] {
+                let target = GraspTarget {
+                    position: cfg.look_at - approach.into_inner() * d,
+                    approach,
+                    closing: Some(closing),
+                };
+                let opts = IkOptions {
+                    rng_seed: k as u64,
+                    restarts: 10,
+                    ..IkOptions::default()
+                };
+                let Ok(solution) = robot.ik(&target, &home, &opts) else {
+                    continue;
+                };
+                let Ok(cam) = robot.camera(camera, &solution.q) else {
+                    continue;
+                };
+                let sees = cam.project(&cfg.look_at).is_some_and(|p| cam.contains(&p));
+                if let (true, Some(seen_from)) =
+                    (sees, Unit::try_new(cam.centre() - cfg.look_at, 1e-9))
+                {
+                    candidates.push(View {
+                        q: solution.q,
+                        seen_from,
+                        distance_off: (d - cfg.view_distance).abs(),
+                    });
+                }
+            }
+        }
     }
-    Ok(out)
+    let no_views = || {
+        ExecutiveError::Config(format!(
+            "no {} wrist-camera viewpoints at least {MIN_VIEW_SEPARATION_DEG} degrees apart look at {:?} \
+             ({} reachable candidates at 10..85 degrees elevation, {:.2}..{:.2} m)",
+            cfg.views,
+            cfg.look_at,
+            candidates.len(),
+            cfg.view_distance * 0.85,
+            cfg.view_distance * 1.15
+        ))
+    };
+    // Degrees apart, less a little for being off the configured distance
+    // so that of equally spread views the nearer-to-configured win.
+    let score = |a: &View, b: &View| {
+        a.seen_from.angle(&b.seen_from).to_degrees() - 10.0 * (a.distance_off + b.distance_off)
+    };
+    let mut best: Option<(f64, usize, usize)> = None;
+    for i in 0..candidates.len() {
+        for j in i + 1..candidates.len() {
+            let sc = score(&candidates[i], &candidates[j]);
+            if best.is_none_or(|(b, _, _)| sc > b) {
+                best = Some((sc, i, j));
+            }
+        }
+    }
+    let (_, i, j) = best.ok_or_else(no_views)?;
+    let mut chosen = vec![i, j];
+    while chosen.len() < cfg.views {
+        let next = (0..candidates.len())
+            .filter(|c| !chosen.contains(c))
+            .max_by(|&a, &b| {
+                let min_to = |c: usize| {
+                    chosen
+                        .iter()
+                        .map(|&o| score(&candidates[c], &candidates[o]))
+                        .fold(f64::INFINITY, f64::min)
+                };
+                min_to(a).total_cmp(&min_to(b))
+            })
+            .ok_or_else(no_views)?;
+        chosen.push(next);
+    }
+    for (n, &a) in chosen.iter().enumerate() {
+        for &b in &chosen[n + 1..] {
+            let apart = candidates[a]
+                .seen_from
+                .angle(&candidates[b].seen_from)
+                .to_degrees();
+            if apart < MIN_VIEW_SEPARATION_DEG {
+                return Err(no_views());
+            }
+        }
+    }
+    let separation = candidates[i]
+        .seen_from
+        .angle(&candidates[j].seen_from)
+        .to_degrees();
+    tracing::info!(
+        "executive: {} wrist-camera views of {:?}, the first two {separation:.1} degrees apart",
+        chosen.len(),
+        cfg.look_at
+    );
+    Ok(chosen
+        .into_iter()
+        .map(|c| candidates[c].q.clone())
+        .collect())
 }
 
 /// The live connection to the bus for one robot.
@@ -228,14 +334,7 @@ impl<'a> Executive<'a> {
             })?
             .clone();
         let viewpoints = match cam_cfg.parent {
-            kinematics::CameraParent::Tool => {
-                if cfg.view_elevations_deg.len() < 2 {
-                    return Err(ExecutiveError::Config(
-                        "a wrist camera needs two or more viewpoints to triangulate".into(),
-                    ));
-                }
-                wrist_viewpoints(&robot, &cfg, &camera)?
-            }
+            kinematics::CameraParent::Tool => wrist_viewpoints(&robot, &cfg, &camera)?,
             kinematics::CameraParent::Base => Vec::new(),
         };
         let ch = robot.config().channels.clone();
@@ -329,6 +428,56 @@ impl<'a> Executive<'a> {
         mut t: joint_trajectory_t,
         what: &str,
     ) -> Result<arm_status_t, StepFailure> {
+        // A plan starts where the arm was when it was made; grasping moves
+        // the arm a little (the fingers push on the object). Rather than
+        // jump, the trajectory gets a short first segment from where the arm
+        // is to the plan's start, at half the joints' speed limits. A large
+        // difference means the plan is stale, which is an error.
+        let now = self
+            .refresh_status(self.cfg.status_timeout)?
+            .positions
+            .clone();
+        if let Some(first) = t.points.first().cloned() {
+            if first.positions.len() != now.len() {
+                return Err(fail(
+                    pick_result_t::OUTCOME_FAULT,
+                    format!(
+                        "{what}: the plan has {} joints, the arm {}",
+                        first.positions.len(),
+                        now.len()
+                    ),
+                ));
+            }
+            let mut lead: f64 = 0.0;
+            let mut off_max: f64 = 0.0;
+            for ((a, b), j) in first
+                .positions
+                .iter()
+                .zip(&now)
+                .zip(&self.robot.config().joints)
+            {
+                off_max = off_max.max((a - b).abs());
+                lead = lead.max((a - b).abs() / (0.5 * j.max_velocity));
+            }
+            if off_max > 0.3 {
+                return Err(fail(
+                    pick_result_t::OUTCOME_FAULT,
+                    format!("{what}: the plan starts {off_max:.2} rad from where the arm is"),
+                ));
+            }
+            if off_max > 1e-4 {
+                let lead = lead + 0.1;
+                for p in &mut t.points {
+                    p.time_from_start += lead;
+                }
+                let mut start = first;
+                start.time_from_start = 0.0;
+                start.positions = now;
+                start.velocities = vec![0.0; start.positions.len()];
+                t.points.insert(0, start);
+                t.num_points = t.points.len() as i32;
+            }
+        }
         let plan_id = self.next_plan_id;
         self.next_plan_id += 1;
         t.plan_id = plan_id;
@@ -748,8 +897,30 @@ mod tests {
             assert!((px.y - i.cy).abs() < i.height as f64 / 4.0, "{px}");
             centres.push(cam.centre());
         }
-        // A baseline to triangulate over.
-        assert!((centres[0] - centres[1]).norm() > 0.05);
+        // A baseline to triangulate over, as seen from the work point.
+        let angle = (centres[0] - cfg.look_at).angle(&(centres[1] - cfg.look_at));
+        println!("views {:.1} degrees apart", angle.to_degrees());
+        assert!(
+            angle.to_degrees() >= MIN_VIEW_SEPARATION_DEG,
+            "{}",
+            angle.to_degrees()
+        );
+        // Far enough for a 0.3 m object to fit the frame.
+        for c in &centres {
+            assert!((c - cfg.look_at).norm() > 0.4, "camera {c} too close");
+        }
+        // Closer to the base the configured elevations are out of reach;
+        // the nearest reachable ones are used.
+        let near = ExecutiveConfig {
+            look_at: Point3::new(0.28, 0.0, 0.03),
+            ..ExecutiveConfig::default()
+        };
+        let views = wrist_viewpoints(&robot, &near, "wrist").unwrap();
+        assert_eq!(views.len(), 2);
+        for q in &views {
+            let cam = robot.camera("wrist", q).unwrap();
+            assert!(cam.project(&near.look_at).is_some_and(|p| cam.contains(&p)));
+        }
     }
 
     #[test]
