@@ -28,13 +28,14 @@ pub const DISPARITY_SIGMA: f64 = 0.15;
 pub const TEXTURE_THRESHOLD: f64 = 0.012;
 pub const TEXTURE_WINDOW: usize = 7;
 
-/// Fast settings for the cameras (sim frame rates); 2x2 light samples keep
-/// soft shadows from turning into speckle the detector would read as texture.
+/// Fast settings for the cameras (sim frame rates); the training set's 4x4
+/// light samples keep soft shadows from turning into speckle the detector
+/// would read as texture.
 pub fn camera_options(seed: u64) -> RenderOptions {
     RenderOptions {
         seed,
         antialias: 1,
-        area_light_samples: 2,
+        area_light_samples: RenderOptions::default().area_light_samples,
         max_depth: 2,
         exposure: 1.0,
         shadows: true,
@@ -318,17 +319,10 @@ pub fn camera_images(sim: &Sim, cam: &CameraConfig, frame: u64) -> Result<Vec<im
     let utime = sim.utime();
     let (w, h) = (rendered.rgb.width(), rendered.rgb.height());
     let rgb = rendered.rgb.as_raw().clone();
-    let mut out = vec![image_t {
-        utime,
-        camera: cam.name.clone(),
-        width: w as i32,
-        height: h as i32,
-        row_stride: (w * 3) as i32,
-        pixel_format: image_t::FORMAT_RGB8,
-        camera_model: model.clone(),
-        num_bytes: rgb.len() as i32,
-        data: rgb,
-    }];
+    // A stereo camera's depth goes out before its colour image (same
+    // camera and utime), so that a detector has it when the colour image
+    // it belongs to arrives (`nodes::detector`).
+    let mut out = Vec::new();
     if cam.stereo {
         let baseline = cam.baseline.unwrap_or(0.1);
         let fx = camera.intrinsics().fx;
@@ -341,11 +335,22 @@ pub fn camera_images(sim: &Sim, cam: &CameraConfig, frame: u64) -> Result<Vec<im
             height: h as i32,
             row_stride: (w * 4) as i32,
             pixel_format: image_t::FORMAT_DEPTH_F32,
-            camera_model: model,
+            camera_model: model.clone(),
             num_bytes: bytes.len() as i32,
             data: bytes,
         });
     }
+    out.push(image_t {
+        utime,
+        camera: cam.name.clone(),
+        width: w as i32,
+        height: h as i32,
+        row_stride: (w * 3) as i32,
+        pixel_format: image_t::FORMAT_RGB8,
+        camera_model: model.clone(),
+        num_bytes: rgb.len() as i32,
+        data: rgb,
+    });
     Ok(out)
 }
 

@@ -207,6 +207,11 @@ fn stereo_depth_has_holes_on_glass_and_noisy_depth_elsewhere() {
         .map(|r| r.unwrap().message)
         .collect();
     assert_eq!(got.len(), 2, "RGB and depth");
+    assert_eq!(
+        got[0].pixel_format,
+        image_t::FORMAT_DEPTH_F32,
+        "depth goes out before its colour image"
+    );
     let depth = got
         .iter()
         .find(|i| i.pixel_format == image_t::FORMAT_DEPTH_F32)

@@ -234,6 +234,71 @@ pub fn detect_image(
     })
 }
 
+/// Fills the candidates' stereo depths (Eq. 8) from a FORMAT_DEPTH_F32
+/// image of the same camera and utime: the median of the valid depths in
+/// the candidate's patch, or none (NaN) where fewer than a quarter of its
+/// pixels have depth, as on the textureless, transparent and shiny surfaces
+/// stereo cannot match (Fig. 6). Depths are along the optical axis, metres;
+/// holes are NaN or non-positive.
+pub fn attach_depth(out: &mut grasp_candidates_t, depth: &image_t) -> Result<(), ImageError> {
+    let bad = |reason: String| ImageError::Malformed {
+        camera: depth.camera.clone(),
+        utime: depth.utime,
+        reason,
+    };
+    if (depth.width, depth.height) != (out.image_width, out.image_height) {
+        return Err(bad(format!(
+            "depth image is {}x{}, expected the colour image's {}x{}",
+            depth.width, depth.height, out.image_width, out.image_height
+        )));
+    }
+    let (w, h) = (depth.width.max(0) as usize, depth.height.max(0) as usize);
+    let stride = depth.row_stride.max(0) as usize;
+    if stride < w * 4 || depth.data.len() < stride * h.saturating_sub(1) + w * 4 {
+        return Err(bad(format!(
+            "depth image of {} bytes with row stride {} is too small for {w}x{h} floats",
+            depth.data.len(),
+            depth.row_stride
+        )));
+    }
+    let at = |x: usize, y: usize| {
+        let i = y * stride + x * 4;
+        f32::from_le_bytes([
+            depth.data[i],
+            depth.data[i + 1],
+            depth.data[i + 2],
+            depth.data[i + 3],
+        ])
+    };
+    let (pw, ph) = (
+        out.patch_width.max(1) as f64,
+        out.patch_height.max(1) as f64,
+    );
+    for c in &mut out.candidates {
+        let x0 = (c.u - pw / 2.0).round().max(0.0) as usize;
+        let y0 = (c.v - ph / 2.0).round().max(0.0) as usize;
+        let x1 = ((c.u + pw / 2.0).round().max(0.0) as usize).min(w);
+        let y1 = ((c.v + ph / 2.0).round().max(0.0) as usize).min(h);
+        let mut valid: Vec<f32> = Vec::new();
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let d = at(x, y);
+                if d.is_finite() && d > 0.0 {
+                    valid.push(d);
+                }
+            }
+        }
+        let pixels = (x1.saturating_sub(x0) * y1.saturating_sub(y0)).max(1);
+        c.depth = if valid.len() * 4 >= pixels && !valid.is_empty() {
+            valid.sort_unstable_by(f32::total_cmp);
+            valid[valid.len() / 2] as f64
+        } else {
+            f64::NAN
+        };
+    }
+    Ok(())
+}
+
 /// Runs the detector node until `stop` is set (or `cfg.max_images` images
 /// were handled): subscribes to `cfg.image_channel` on `lcm` and publishes
 /// one `grasp_candidates_t` per good image on `cfg.candidates_channel`.
@@ -273,6 +338,8 @@ pub fn run_detector(
         cfg.threshold
     );
     let mut stats = DetectorStats::default();
+    // The latest stereo depth image per camera.
+    let mut depths: std::collections::HashMap<String, image_t> = Default::default();
     while !stop.load(Ordering::Relaxed) && cfg.max_images.is_none_or(|m| stats.images < m) {
         let Some(item) = sub.recv_timeout(lcm, cfg.poll)? else {
             continue;
@@ -286,8 +353,20 @@ pub fn run_detector(
                 continue;
             }
         };
-        match detect_image(&mut extractor, models, cfg, &msg.message) {
-            Ok(out) => {
+        let img = msg.message;
+        if img.pixel_format == image_t::FORMAT_DEPTH_F32 {
+            // Kept for the colour image of the same camera and utime.
+            depths.insert(img.camera.clone(), img);
+            stats.images -= 1;
+            continue;
+        }
+        let depth = depths.get(&img.camera).filter(|d| d.utime == img.utime);
+        match detect_image(&mut extractor, models, cfg, &img) {
+            Ok(mut out) => {
+                // A bad depth image costs the depths, not the detections.
+                if let Some(Err(e)) = depth.map(|d| attach_depth(&mut out, d)) {
+                    tracing::warn!("detector node: candidates without depth: {e}");
+                }
                 lcm.publish(&cfg.candidates_channel, &out)?;
                 stats.published += 1;
                 tracing::debug!(

@@ -144,16 +144,14 @@ fn malformed_images_are_skipped_and_counted_and_the_node_goes_on() {
     narrow.row_stride = W * 3 - 1;
     let mut format = image_msg(&rgb, 3, 0);
     format.pixel_format = 9;
-    let mut depth = image_msg(&rgb, 4, 0);
-    depth.pixel_format = image_t::FORMAT_DEPTH_F32;
     let mut nan = image_msg(&rgb, 5, 0);
     nan.camera_model.pose.position[2] = f64::NAN;
     let mut tiny = image_msg(&rgb, 6, 0);
     (tiny.width, tiny.height) = (4, 4);
-    let images = [short, narrow, format, depth, nan, tiny, good];
+    let images = [short, narrow, format, nan, tiny, good];
     let (stats, out) = run(&images, &config(images.len() as u64));
-    assert_eq!(stats.images, 7);
-    assert_eq!(stats.rejected, 6, "{stats:?}");
+    assert_eq!(stats.images, 6);
+    assert_eq!(stats.rejected, 5, "{stats:?}");
     assert_eq!(stats.published, 1);
     assert_eq!(out.len(), 1);
     assert_eq!(
@@ -219,4 +217,74 @@ fn the_stop_flag_ends_an_idle_node_and_bad_config_is_refused() {
     };
     let e = run_detector(&lcm, &bad, &models, &stop).unwrap_err();
     assert!(e.to_string().contains("threshold is NaN"), "{e}");
+}
+
+/// A FORMAT_DEPTH_F32 image: 0.8 m on the left half, holes (NaN) on the
+/// right, as stereo leaves on a textureless surface.
+fn depth_msg(utime: i64, width: i32) -> image_t {
+    let mut m = image_msg(&picture(), utime, 0);
+    m.pixel_format = image_t::FORMAT_DEPTH_F32;
+    m.width = width;
+    m.row_stride = width * 4;
+    m.data = (0..H)
+        .flat_map(|_| (0..width).map(|x| if x < width / 2 { 0.8f32 } else { f32::NAN }))
+        .flat_map(|d| d.to_le_bytes())
+        .collect();
+    m.num_bytes = m.data.len() as i32;
+    m
+}
+
+#[test]
+fn a_stereo_depth_image_gives_the_candidates_of_its_colour_image_their_depth() {
+    let rgb = picture();
+    // Depth first, then colour, as the simulator and a stereo driver send
+    // them; a depth image of another utime is not used.
+    let images = [
+        depth_msg(10, W),
+        image_msg(&rgb, 10, 0),
+        image_msg(&rgb, 11, 0),
+    ];
+    let (stats, out) = run(&images, &config(2));
+    assert_eq!(
+        (stats.images, stats.published, stats.rejected),
+        (2, 2, 0),
+        "{stats:?}"
+    );
+    let with_depth = &out[0];
+    assert_eq!(with_depth.image_utime, 10);
+    let (mut left, mut right) = (0, 0);
+    for c in &with_depth.candidates {
+        // Patches wholly on one side (10 px patches, the split at 40 px).
+        if c.u + 5.0 <= (W / 2) as f64 {
+            assert_eq!(c.depth, 0.8f32 as f64, "candidate at ({}, {})", c.u, c.v);
+            left += 1;
+        } else if c.u - 5.0 >= (W / 2) as f64 {
+            assert!(
+                c.depth.is_nan(),
+                "a hole has no depth: ({}, {}) {}",
+                c.u,
+                c.v,
+                c.depth
+            );
+            right += 1;
+        }
+    }
+    assert!(
+        left > 0 && right > 0,
+        "candidates on both sides: {left} {right}"
+    );
+    assert!(
+        out[1].candidates.iter().all(|c| c.depth.is_nan()),
+        "utime 11 has no depth"
+    );
+}
+
+#[test]
+fn a_depth_image_of_the_wrong_size_costs_the_depths_not_the_detections() {
+    let rgb = picture();
+    let images = [depth_msg(10, W / 2), image_msg(&rgb, 10, 0)];
+    let (stats, out) = run(&images, &config(1));
+    assert_eq!((stats.published, stats.rejected), (1, 0), "{stats:?}");
+    assert!(!out[0].candidates.is_empty());
+    assert!(out[0].candidates.iter().all(|c| c.depth.is_nan()));
 }

@@ -56,8 +56,11 @@ pub enum RenderError {
     },
 }
 
-/// How to render. The defaults are the fast training-set settings: one ray
-/// per pixel, 2x2 samples per area light, five bounces.
+/// How to render. The defaults are the training-set settings: one ray per
+/// pixel, 4x4 samples per area light, five bounces. Fewer light samples
+/// leave speckle in soft shadows, and the texture filters of Sec. 3.3 read
+/// speckle as texture: a model trained on it fires on any penumbra (such as
+/// the arm's own shadow in the simulator's views).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RenderOptions {
     /// Seeds the per-pixel random numbers.
@@ -80,7 +83,7 @@ impl Default for RenderOptions {
         Self {
             seed: 0,
             antialias: 1,
-            area_light_samples: 2,
+            area_light_samples: 4,
             max_depth: 5,
             exposure: 1.0,
             shadows: true,
