@@ -118,9 +118,12 @@ pub struct LocatorStats {
 /// books, staplers) stand well below this.
 const GRID_HEIGHT: f64 = 0.3;
 
+/// Space kept between the arm's base and the grid, metres.
+pub const BASE_CLEARANCE: f64 = 0.03;
+
 /// The workspace grid for a robot: its table's footprint, cut to the box
-/// around the arm's reach, from the table top up [`GRID_HEIGHT`], at the
-/// locator's default cell size.
+/// around the arm's reach and clear of the arm's base, from the table top
+/// up [`GRID_HEIGHT`], at the locator's default cell size.
 pub fn robot_grid(robot: &Robot) -> GridSpec {
     let cfg = robot.config();
     let t = &cfg.table;
@@ -143,6 +146,30 @@ pub fn robot_grid(robot: &Robot) -> GridSpec {
     }
     min[2] = t.top_z;
     max[2] = t.top_z + GRID_HEIGHT;
+    // The arm's own base stands in view of its cameras (and on STAIR 1 on
+    // the table), and no object point lies inside it: the grid starts
+    // beyond the base's fixed links, on the side of the table's centre.
+    let home = &cfg.driver.home;
+    if let Ok(capsules) = robot.link_capsules(home) {
+        for c in capsules
+            .iter()
+            .filter(|c| cfg.links.get(c.link).is_some_and(|l| l.frame == 0))
+        {
+            let reach_out = c.radius + BASE_CLEARANCE;
+            let centre = [(c.a.x + c.b.x) / 2.0, (c.a.y + c.b.y) / 2.0];
+            let towards = [t.centre_xy[0] - centre[0], t.centre_xy[1] - centre[1]];
+            let axis = if towards[0].abs() >= towards[1].abs() {
+                0
+            } else {
+                1
+            };
+            if towards[axis] >= 0.0 {
+                min[axis] = min[axis].max(centre[axis] + reach_out);
+            } else {
+                max[axis] = max[axis].min(centre[axis] - reach_out);
+            }
+        }
+    }
     GridSpec {
         min,
         max,
@@ -154,7 +181,9 @@ pub fn robot_grid(robot: &Robot) -> GridSpec {
 /// the message was unusable.
 pub type RequestImages<'a> = [Result<&'a grasp_candidates_t, String>];
 
-fn empty_answer(request_id: i64, num_images: i32) -> grasp_hypotheses_t {
+/// The answer to a request the locator cannot serve (its images did not all
+/// arrive in time, or [`locate_request`] failed): zero hypotheses.
+pub fn empty_answer(request_id: i64, num_images: i32) -> grasp_hypotheses_t {
     grasp_hypotheses_t {
         utime: now_utime(),
         request_id,

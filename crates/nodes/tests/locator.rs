@@ -294,3 +294,30 @@ fn bad_config_is_refused() {
     };
     assert!(run_locator(&lcm, &cfg, &stop).is_err());
 }
+
+#[test]
+fn the_grid_leaves_out_the_arms_own_base_on_both_robots() {
+    for name in ["stair1", "stair2"] {
+        let robot = kinematics::Robot::load(name).unwrap();
+        let grid = nodes::robot_grid(&robot);
+        let base = robot
+            .link_capsules(&robot.config().driver.home)
+            .unwrap()
+            .into_iter()
+            .find(|c| robot.config().links[c.link].frame == 0)
+            .expect("a fixed base link");
+        let table = &robot.config().table;
+        // The grid lies beyond the base towards the table's centre...
+        assert!(
+            grid.min[0] >= base.a.x + base.radius,
+            "{name}: grid from x = {} but the base reaches {}",
+            grid.min[0],
+            base.a.x + base.radius
+        );
+        // ...and still covers the table's centre, where objects stand.
+        assert!(
+            grid.min[0] < table.centre_xy[0] && table.centre_xy[0] < grid.max[0],
+            "{name}"
+        );
+    }
+}
