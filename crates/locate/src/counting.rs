@@ -4,9 +4,11 @@
 //! what can win: every reached cell gets a cheap upper bound on its Eq. 9
 //! sum, and exact sums are computed best-bound first until no unscored cell
 //! could enter the top k. Cells are evaluated through the same functions as
-//! the reference, so the result is the reference's, bit for bit.
+//! the reference (the same cell projection, [`PreparedView::project_cell`],
+//! the same [`PreparedView::gauss`] and [`PreparedView::term`]), so the
+//! result is the reference's, bit for bit.
 
-use crate::model::{Field, PreparedView, Ray, Spread};
+use crate::model::{project_h, Field, PreparedView, Ray, Spread};
 use crate::{select, GrayView, Grid, Hypothesis, LocatorConfig, ScoredCell};
 
 /// Reusable per-call memory: dense per-view fields over the whole grid
@@ -14,10 +16,15 @@ use crate::{select, GrayView, Grid, Hypothesis, LocatorConfig, ScoredCell};
 pub(crate) struct Scratch {
     cells: usize,
     /// Per view, per cell: the best ln P of a monocular / stereo candidate.
+    /// A view's stereo field is only written (and read) when the view has a
+    /// stereo candidate.
     mono: Vec<Vec<f64>>,
     stereo: Vec<Vec<f64>>,
-    /// Per view: cells whose field is set, in touch order.
+    has_stereo: Vec<bool>,
+    /// Per view: cells whose field is set, in touch order, each once.
     touched: Vec<Vec<u32>>,
+    /// Cells reached by at least two views, each once.
+    shared: Vec<u32>,
     /// Per cell: bit set of the views that reach it.
     views: Vec<u32>,
 }
@@ -28,32 +35,52 @@ impl Scratch {
             cells,
             mono: Vec::new(),
             stereo: Vec::new(),
+            has_stereo: Vec::new(),
             touched: Vec::new(),
+            shared: Vec::new(),
             views: vec![0; cells],
         }
     }
 
     /// Undoes the previous call's writes and makes room for `views` views.
-    fn begin(&mut self, views: usize) {
+    fn begin(&mut self, views: &[PreparedView]) {
         for i in 0..self.touched.len() {
+            let (mono, stereo) = (&mut self.mono[i], &mut self.stereo[i]);
+            let stereo_used = self.has_stereo[i];
             for &j in &self.touched[i] {
                 let j = j as usize;
-                self.mono[i][j] = f64::NEG_INFINITY;
-                self.stereo[i][j] = f64::NEG_INFINITY;
+                mono[j] = f64::NEG_INFINITY;
+                if stereo_used {
+                    stereo[j] = f64::NEG_INFINITY;
+                }
                 self.views[j] = 0;
             }
             self.touched[i].clear();
         }
-        while self.mono.len() < views {
+        self.shared.clear();
+        while self.mono.len() < views.len() {
             self.mono.push(vec![f64::NEG_INFINITY; self.cells]);
-            self.stereo.push(vec![f64::NEG_INFINITY; self.cells]);
+            self.stereo.push(Vec::new());
+            self.has_stereo.push(false);
             self.touched.push(Vec::new());
+        }
+        for (i, v) in views.iter().enumerate() {
+            let stereo = v.rays.iter().any(|r| r.candidate.depth.is_some());
+            if stereo && self.stereo[i].is_empty() {
+                self.stereo[i] = vec![f64::NEG_INFINITY; self.cells];
+            }
+            self.has_stereo[i] = stereo;
         }
     }
 
     #[inline]
     fn field(&self, view: usize, cell: usize) -> Field {
-        let (ln_mono, ln_stereo) = (self.mono[view][cell], self.stereo[view][cell]);
+        let ln_mono = self.mono[view][cell];
+        let ln_stereo = if self.has_stereo[view] {
+            self.stereo[view][cell]
+        } else {
+            f64::NEG_INFINITY
+        };
         Field {
             ln_mono,
             ln_stereo,
@@ -62,54 +89,103 @@ impl Scratch {
     }
 }
 
+/// Where one view's walk writes: its fields, and the bookkeeping of which
+/// cells it reaches.
+struct Sink<'a> {
+    mono: &'a mut [f64],
+    stereo: &'a mut [f64],
+    masks: &'a mut [u32],
+    touched: &'a mut Vec<u32>,
+    shared: &'a mut Vec<u32>,
+    bit: u32,
+    reached: usize,
+}
+
+impl Sink<'_> {
+    /// The first time this view sets a field at cell `j`.
+    #[inline]
+    fn mark(&mut self, j: usize) {
+        let m = self.masks[j];
+        if m & self.bit == 0 {
+            if m == 0 {
+                self.reached += 1;
+            } else if m & (m - 1) == 0 {
+                self.shared.push(j as u32);
+            }
+            self.masks[j] = m | self.bit;
+            self.touched.push(j as u32);
+        }
+    }
+
+    #[inline]
+    fn mono(&mut self, j: usize, s: f64) {
+        let old = self.mono[j];
+        if s > old {
+            if old == f64::NEG_INFINITY {
+                self.mark(j);
+            }
+            self.mono[j] = s;
+        }
+    }
+
+    #[inline]
+    fn stereo(&mut self, j: usize, s: f64) {
+        let old = self.stereo[j];
+        if s > old {
+            if old == f64::NEG_INFINITY {
+                self.mark(j);
+            }
+            self.stereo[j] = s;
+        }
+    }
+}
+
+/// How far outside the computed ends of a row's cone interval cells are
+/// still visited, in cells: far more than the rounding of the quadratic
+/// (about 1e-7 cells where a row is tangent to the cone, 1e-13 elsewhere).
+const ROW_MARGIN: f64 = 1e-3;
+
 /// One candidate ray's walk through the grid: every cell whose centre may lie
-/// within its 3-sigma cone is visited (a superset; the caller tests each
-/// exactly).
+/// within its 3-sigma cone is visited (a superset; each is tested exactly).
 ///
 /// Slices go along the ray's dominant axis a. In the slice where the ray is
 /// at p = o + t d, a cell centre q within angle theta of the ray satisfies
 /// |q - p| |d_a| <= |q - o| sin(theta) <= (t + |q - p|) alpha, where alpha =
 /// 3 sigma / f_min bounds theta (a pinhole maps angles to at least f_min
 /// pixels per radian); so rows lie within alpha t / (|d_a| - alpha) of p.
-/// Along each row the cone condition is a quadratic in the cell index
-/// (pixel distance <= 3 sigma, multiplied through by depth squared), whose
-/// roots bound the cells to test, with a cell of margin for rounding.
+/// Along each row the cone condition is a quadratic in the cell index: with
+/// h the homogeneous pixel of a cell (affine in its indices), A = h_x - u
+/// h_z, B = h_y - v h_z, it is A^2 + B^2 <= (3 sigma)^2 h_z^2. Its roots,
+/// widened by [`ROW_MARGIN`], bound the cells to test.
 struct RayWalk {
+    ray: usize,
     o: nalgebra::Point3<f64>,
     d: nalgebra::Vector3<f64>,
-    to_cam: nalgebra::Matrix3<f64>,
+    /// Dominant axis (slices), row axis (rows of a slice), cell axis (along a row).
     axis: [usize; 3],
     alpha: f64,
     denom: f64,
     depth: Option<(f64, f64)>,
     depth_per_t: f64,
-    /// Row step in camera coordinates, normalised candidate pixel, quadratic's A.
-    e: nalgebra::Vector3<f64>,
-    un: f64,
-    vn: f64,
-    fx2: f64,
-    fy2: f64,
+    /// (A, B, h_z) at cell (0, 0, 0) and per unit step along each axis.
+    base: [f64; 3],
+    step: [[f64; 3]; 3],
     r2: f64,
-    a1: f64,
-    b1: f64,
-    qa: f64,
+    /// The quadratic's leading coefficient along rows, and its inverse;
+    /// `None` when rows are too close to the cone's directions to solve
+    /// (every cell of such a row is tested).
+    qa: Option<(f64, f64)>,
 }
 
 impl RayWalk {
-    fn new(grid: &Grid, v: &PreparedView, r: &Ray) -> Self {
+    fn new(v: &PreparedView, ray: usize) -> Self {
+        let r: &Ray = &v.rays[ray];
         let c = &r.candidate;
-        let ray = v.camera.ray(c.u, c.v);
-        let (o, d) = (ray.origin, ray.direction.into_inner());
+        let camera_ray = v.camera.ray(c.u, c.v);
+        let (o, d) = (camera_ray.origin, camera_ray.direction.into_inner());
         let k = *v.camera.intrinsics();
         let (reach_px, reach_depth) = v.reach();
         let alpha = reach_px / k.fx.min(k.fy);
-        let to_cam = v
-            .camera
-            .pose()
-            .rotation
-            .inverse()
-            .to_rotation_matrix()
-            .into_inner();
         let a = (0..3)
             .max_by(|&i, &j| d[i].abs().total_cmp(&d[j].abs()))
             .expect("three axes");
@@ -120,40 +196,56 @@ impl RayWalk {
             1 => (0, 2),
             _ => (0, 1),
         };
-        let mut unit = nalgebra::Vector3::zeros();
-        unit[row] = grid.cell_size();
-        let e = to_cam * unit;
-        let (un, vn) = ((c.u - k.cx) / k.fx, (c.v - k.cy) / k.fy);
-        let (fx2, fy2, r2) = (k.fx * k.fx, k.fy * k.fy, reach_px * reach_px);
-        let (a1, b1) = (e.x - un * e.z, e.y - vn * e.z);
+        // The homogeneous pixel is affine in the cell indices; its exact
+        // per-axis tables give the affine map (up to rounding).
+        let terms = v.axis_terms();
+        let to_abz = |h: [f64; 3]| [h[0] - c.u * h[2], h[1] - c.v * h[2], h[2]];
+        let mut base = [0.0; 3];
+        let mut step = [[0.0; 3]; 3];
+        for (axis, t) in terms.iter().enumerate() {
+            let (first, last) = (t[0], t[t.len() - 1]);
+            let n = (t.len() - 1).max(1) as f64;
+            for m in 0..3 {
+                base[m] += first[m];
+            }
+            step[axis] = to_abz([
+                (last[0] - first[0]) / n,
+                (last[1] - first[1]) / n,
+                (last[2] - first[2]) / n,
+            ]);
+        }
+        let base = to_abz(base);
+        let r2 = reach_px * reach_px;
+        let e = step[row];
+        let qa = e[0] * e[0] + e[1] * e[1] - r2 * e[2] * e[2];
+        let scale = e[0] * e[0] + e[1] * e[1] + r2 * e[2] * e[2];
         Self {
+            ray,
             o,
             d,
-            to_cam,
             axis: [a, b, row],
             alpha,
             denom: d[a].abs() - alpha,
             depth: c.depth.map(|w| (w, reach_depth)),
             depth_per_t: d.dot(&(v.camera.pose().rotation * nalgebra::Vector3::z())),
-            e,
-            un,
-            vn,
-            fx2,
-            fy2,
+            base,
+            step,
             r2,
-            a1,
-            b1,
-            qa: fx2 * a1 * a1 + fy2 * b1 * b1 - r2 * e.z * e.z,
+            qa: (qa > 1e-3 * scale).then(|| (qa, 1.0 / qa)),
         }
     }
 
-    /// The cells of slice `s` (along this ray's dominant axis) to test.
+    /// Walks slice `s` (along this ray's dominant axis): tests every
+    /// candidate cell exactly and writes the hits to `sink`.
     #[inline]
-    fn slice(&self, grid: &Grid, s: usize, mut visit: impl FnMut(usize, &nalgebra::Point3<f64>)) {
+    fn slice(&self, grid: &Grid, v: &PreparedView, k_min: usize, s: usize, sink: &mut Sink) {
         let [axis_a, axis_b, axis_c] = self.axis;
+        if axis_a == 2 && s < k_min {
+            return; // below the table
+        }
         let dims = grid.dims();
         let (min, cell) = (grid.min(), grid.cell_size());
-        let xa = min[axis_a] + (s as f64 + 0.5) * cell;
+        let xa = grid.coordinate(axis_a, s);
         let t = (xa - self.o[axis_a]) / self.d[axis_a];
         if t <= 0.0 {
             return; // behind the camera: no cell there projects near the ray
@@ -173,48 +265,105 @@ impl RayWalk {
         // Clamped first: an infinite radius must not reach the integer casts.
         let lo_b = ((p[axis_b] - radius - min[axis_b]) / cell - 0.5).max(-1.0);
         let hi_b = ((p[axis_b] + radius - min[axis_b]) / cell - 0.5).min(dims[axis_b] as f64);
-        let first = ceil_f(lo_b).max(0.0);
+        let mut first = ceil_f(lo_b).max(0.0) as usize;
         let last = floor_f(hi_b).min(dims[axis_b] as f64 - 1.0);
-        if first > last {
+        if last < 0.0 {
             return;
         }
-        let mut ijk = [0usize; 3];
-        ijk[axis_a] = s;
-        for ib in first as usize..=last as usize {
-            ijk[axis_b] = ib;
-            ijk[axis_c] = 0;
-            let q0 = self.to_cam * (grid.centre_ijk(ijk) - self.o);
-            let (a0, b0) = (q0.x - self.un * q0.z, q0.y - self.vn * q0.z);
-            let (lo, hi) = if self.qa > 1e-12 {
-                let qb = 2.0
-                    * (self.fx2 * a0 * self.a1 + self.fy2 * b0 * self.b1
-                        - self.r2 * q0.z * self.e.z);
-                let qc = self.fx2 * a0 * a0 + self.fy2 * b0 * b0 - self.r2 * q0.z * q0.z;
-                let disc = qb * qb - 4.0 * self.qa * qc;
-                if disc < 0.0 {
-                    continue;
+        let last = last as usize;
+        if axis_b == 2 {
+            first = first.max(k_min);
+        }
+        let n_c = dims[axis_c];
+        let sf = s as f64;
+        let at_slice = [
+            self.base[0] + sf * self.step[axis_a][0],
+            self.base[1] + sf * self.step[axis_a][1],
+            self.base[2] + sf * self.step[axis_a][2],
+        ];
+        let (gb, gc) = (self.step[axis_b], self.step[axis_c]);
+        let terms = v.axis_terms();
+        let strides = grid.strides();
+        let r = &v.rays[self.ray];
+        let mono = r.candidate.depth.is_none();
+        for ib in first..=last {
+            let (lo, hi) = match self.qa {
+                Some((qa, inv_qa)) => {
+                    let bf = ib as f64;
+                    let ra = at_slice[0] + bf * gb[0];
+                    let rb = at_slice[1] + bf * gb[1];
+                    let rz = at_slice[2] + bf * gb[2];
+                    let half_qb = ra * gc[0] + rb * gc[1] - self.r2 * rz * gc[2];
+                    let qc = ra * ra + rb * rb - self.r2 * rz * rz;
+                    let disc = half_qb * half_qb - qa * qc;
+                    let hw2 = disc * inv_qa * inv_qa;
+                    if hw2 < -(ROW_MARGIN * ROW_MARGIN) {
+                        continue;
+                    }
+                    let hw = hw2.max(0.0).sqrt() + ROW_MARGIN;
+                    let mid = -half_qb * inv_qa;
+                    let lo = ceil_f((mid - hw).max(-1.0)).max(0.0);
+                    let hi = floor_f((mid + hw).min(n_c as f64)).min(n_c as f64 - 1.0);
+                    if lo > hi {
+                        continue;
+                    }
+                    (lo as usize, hi as usize)
                 }
-                let root = disc.sqrt();
-                let lo = ((-qb - root) / (2.0 * self.qa)).max(-2.0);
-                let hi = ((-qb + root) / (2.0 * self.qa)).min(dims[axis_c] as f64 + 1.0);
-                (floor_f(lo) - 1.0, ceil_f(hi) + 1.0)
-            } else {
-                (0.0, dims[axis_c] as f64)
+                None => (0, n_c - 1),
             };
-            let (lo, hi) = (lo.max(0.0), hi.min(dims[axis_c] as f64 - 1.0));
-            if lo > hi {
-                continue;
-            }
-            let (lo, hi) = (lo as usize, hi as usize);
+            let mut ijk = [0usize; 3];
+            ijk[axis_a] = s;
+            ijk[axis_b] = ib;
             ijk[axis_c] = lo;
-            let mut j = grid.index(ijk);
-            let stride = grid.strides()[axis_c];
-            let mut p = grid.centre_ijk(ijk);
-            for ic in lo..=hi {
-                p[axis_c] = grid.coordinate(axis_c, ic);
-                visit(j, &p);
-                j += stride;
+            let j0 = grid.index(ijk);
+            if axis_c == 0 {
+                // A row along x: the y and z shares are fixed.
+                let (y, z) = (&terms[1][ijk[1]], &terms[2][ijk[2]]);
+                let yz = [y[0] + z[0], y[1] + z[1], y[2] + z[2]];
+                for (n, x) in terms[0][lo..=hi].iter().enumerate() {
+                    let Some((u, pv, depth)) = project_h(x, &yz) else {
+                        continue;
+                    };
+                    visit(v, r, mono, j0 + n, u, pv, depth, sink);
+                }
+            } else {
+                // A row along y (rows never run along z).
+                let (x, z) = (&terms[0][ijk[0]], &terms[2][ijk[2]]);
+                let stride = strides[1];
+                for (n, y) in terms[1][lo..=hi].iter().enumerate() {
+                    let yz = [y[0] + z[0], y[1] + z[1], y[2] + z[2]];
+                    let Some((u, pv, depth)) = project_h(x, &yz) else {
+                        continue;
+                    };
+                    visit(v, r, mono, j0 + n * stride, u, pv, depth, sink);
+                }
             }
+        }
+    }
+}
+
+/// One (cell, ray) test and, on a hit, the write.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn visit(
+    v: &PreparedView,
+    r: &Ray,
+    mono: bool,
+    j: usize,
+    u: f64,
+    pv: f64,
+    depth: f64,
+    sink: &mut Sink,
+) {
+    if mono {
+        if let Some(s) = v.gauss(r, u, pv) {
+            sink.mono(j, s);
+        }
+    } else {
+        match v.spread(r, u, pv, depth) {
+            Spread::None => {}
+            Spread::Mono(s) => sink.mono(j, s),
+            Spread::Stereo(s) => sink.stereo(j, s),
         }
     }
 }
@@ -274,12 +423,18 @@ impl TermBound {
         }
     }
 
+    /// The table bin read for a finite ln P (monotone in ln P).
+    #[inline]
+    fn bin(&self, ln_mono: f64) -> f64 {
+        ceil_f(((ln_mono - self.lo) / self.step).min(BOUND_BINS as f64))
+    }
+
     #[inline]
     fn bound(&self, f: &Field) -> f64 {
         let mono = if f.ln_mono == f64::NEG_INFINITY {
             self.background
         } else {
-            let i = ceil_f(((f.ln_mono - self.lo) / self.step).min(BOUND_BINS as f64));
+            let i = self.bin(f.ln_mono);
             if i < 0.0 {
                 self.background.max(self.table[0])
             } else {
@@ -288,6 +443,65 @@ impl TermBound {
             }
         };
         mono.max(f.ln_stereo)
+    }
+
+    /// The largest [`Self::bound`] of any field whose ln P values are at most
+    /// `mono` and `stereo` (the table need not be monotone to the last bit).
+    fn most(&self, mono: f64, stereo: f64) -> f64 {
+        let mut m = self.background;
+        if mono > f64::NEG_INFINITY {
+            let i = self.bin(mono);
+            let upto = if i < 0.0 {
+                0
+            } else {
+                (i as usize).min(BOUND_BINS)
+            };
+            m = self.table[..=upto].iter().fold(m, |a, &b| a.max(b));
+        }
+        m.max(stereo)
+    }
+}
+
+/// The `m` best cells by bound (a bounded min-heap: one comparison for most
+/// cells) and the best bound left out.
+struct Best {
+    m: usize,
+    heap: std::collections::BinaryHeap<std::cmp::Reverse<Ranked>>,
+    outside: f64,
+}
+
+impl Best {
+    fn new(m: usize) -> Self {
+        Self {
+            m,
+            heap: std::collections::BinaryHeap::with_capacity(m + 1),
+            outside: f64::NEG_INFINITY,
+        }
+    }
+
+    #[inline]
+    fn offer(&mut self, bound: f64, j: u32) {
+        if self.heap.len() == self.m {
+            let std::cmp::Reverse(worst) = self.heap.peek().expect("m >= 1");
+            if Ranked(bound, j) < *worst {
+                self.outside = self.outside.max(bound);
+                return;
+            }
+        }
+        self.heap.push(std::cmp::Reverse(Ranked(bound, j)));
+        if self.heap.len() > self.m {
+            let std::cmp::Reverse(Ranked(out, _)) = self.heap.pop().expect("non-empty");
+            self.outside = self.outside.max(out);
+        }
+    }
+
+    /// Whether no cell with a bound of at most `bound` can enter.
+    fn excludes(&self, bound: f64) -> bool {
+        self.heap.len() == self.m
+            && self
+                .heap
+                .peek()
+                .is_some_and(|std::cmp::Reverse(Ranked(worst, _))| bound < *worst)
     }
 }
 
@@ -300,100 +514,89 @@ pub(crate) fn locate(
     scratch: &mut Scratch,
     images: Option<&[GrayView<'_>]>,
 ) -> (Vec<Hypothesis>, usize, usize) {
-    scratch.begin(views.len());
+    scratch.begin(views);
     let min_z = cfg.table_z.unwrap_or(f64::NEG_INFINITY);
+    // Cells with z index below k_min lie below the table.
+    let k_min = (0..grid.dims()[2])
+        .take_while(|&k| grid.coordinate(2, k) < min_z)
+        .count();
     let mut reached = 0usize;
     for (i, v) in views.iter().enumerate() {
-        let (mono, stereo) = (&mut scratch.mono[i], &mut scratch.stereo[i]);
-        let (touched, masks) = (&mut scratch.touched[i], &mut scratch.views);
-        let walks: Vec<RayWalk> = v.rays.iter().map(|r| RayWalk::new(grid, v, r)).collect();
+        let mut sink = Sink {
+            mono: &mut scratch.mono[i],
+            stereo: &mut scratch.stereo[i],
+            masks: &mut scratch.views,
+            touched: &mut scratch.touched[i],
+            shared: &mut scratch.shared,
+            bit: 1 << i,
+            reached: 0,
+        };
+        let walks: Vec<RayWalk> = (0..v.rays.len()).map(|r| RayWalk::new(v, r)).collect();
         // Slice by slice across all rays sharing a dominant axis, so that the
         // cells being written stay in cache.
         for axis in 0..3 {
-            let group: Vec<usize> = (0..walks.len())
-                .filter(|&k| walks[k].axis[0] == axis)
-                .collect();
+            let group: Vec<&RayWalk> = walks.iter().filter(|w| w.axis[0] == axis).collect();
             if group.is_empty() {
                 continue;
             }
             for s in 0..grid.dims()[axis] {
-                for &k in &group {
-                    let r = &v.rays[k];
-                    walks[k].slice(grid, s, |j, p| {
-                        if p.z < min_z {
-                            return;
-                        }
-                        let Some((u, pv, z)) = v.project(p) else {
-                            return;
-                        };
-                        let (slot, value) = match v.spread(r, u, pv, z) {
-                            Spread::None => return,
-                            Spread::Mono(x) => (&mut mono[j], x),
-                            Spread::Stereo(x) => (&mut stereo[j], x),
-                        };
-                        if masks[j] & (1 << i) == 0 {
-                            if masks[j] == 0 {
-                                reached += 1;
-                            }
-                            masks[j] |= 1 << i;
-                            touched.push(j as u32);
-                        }
-                        if value > *slot {
-                            *slot = value;
-                        }
-                    });
+                for w in &group {
+                    w.slice(grid, v, k_min, s, &mut sink);
                 }
             }
         }
+        reached += sink.reached;
     }
 
-    // Upper bounds, one pass over each view's touched list: a cell reached by
-    // one view is bounded by that view's bound plus every other view's
-    // background; a cell several views reach is bounded once, by the first.
+    // Upper bounds. A cell several views reach is bounded by the sum of
+    // their bounds; a cell one view reaches, by that view's bound plus every
+    // other view's background, and these are looked at only when some could
+    // enter the best m: most lie far below the cells where views meet.
     let k_floor = *grid.dims().iter().min().expect("three axes") as f64;
     let bounds: Vec<TermBound> = views
         .iter()
         .map(|v| TermBound::new(v, cfg, k_floor))
         .collect();
     let all_background: f64 = bounds.iter().map(|b| b.background).sum();
+    let single_most: Vec<f64> = views
+        .iter()
+        .zip(&bounds)
+        .map(|(v, b)| {
+            let top = |stereo: bool| {
+                v.rays
+                    .iter()
+                    .filter(|r| r.candidate.depth.is_some() == stereo)
+                    .map(|r| r.ln_p)
+                    .fold(f64::NEG_INFINITY, f64::max)
+            };
+            all_background - b.background + b.most(top(false), top(true))
+        })
+        .collect();
     let mut m = 64 * cfg.top_k;
     loop {
-        // The m best bounds (a bounded min-heap: one comparison for most
-        // cells) and the best bound left out.
-        let mut best = std::collections::BinaryHeap::with_capacity(m + 1);
-        let mut best_outside = f64::NEG_INFINITY;
-        let mut offer = |bound: f64, j: u32| {
-            if best.len() == m {
-                let std::cmp::Reverse(worst) = best.peek().expect("m >= 1");
-                if Ranked(bound, j) < *worst {
-                    best_outside = best_outside.max(bound);
-                    return;
-                }
-            }
-            best.push(std::cmp::Reverse(Ranked(bound, j)));
-            if best.len() > m {
-                let std::cmp::Reverse(Ranked(out, _)) = best.pop().expect("non-empty");
-                best_outside = best_outside.max(out);
-            }
-        };
+        let mut best = Best::new(m);
+        for &j in &scratch.shared {
+            let sum = (0..views.len())
+                .map(|k| bounds[k].bound(&scratch.field(k, j as usize)))
+                .sum::<f64>();
+            best.offer(sum, j);
+        }
         for (i, touched) in scratch.touched.iter().enumerate().take(views.len()) {
+            if best.excludes(single_most[i]) {
+                best.outside = best.outside.max(single_most[i]);
+                continue;
+            }
+            let background = all_background - bounds[i].background;
             for &j in touched {
-                let mask = scratch.views[j as usize];
-                if mask == 1 << i {
+                if scratch.views[j as usize] == 1 << i {
                     let f = scratch.field(i, j as usize);
-                    offer(
-                        all_background - bounds[i].background + bounds[i].bound(&f),
-                        j,
-                    );
-                } else if mask.trailing_zeros() as usize == i {
-                    let sum = (0..views.len())
-                        .map(|k| bounds[k].bound(&scratch.field(k, j as usize)))
-                        .sum::<f64>();
-                    offer(sum, j);
+                    best.offer(background + bounds[i].bound(&f), j);
                 }
             }
         }
+        let best_outside = best.outside;
         let mut cells: Vec<ScoredCell> = best
+            .heap
             .into_iter()
             .map(|std::cmp::Reverse(Ranked(_, j))| exact(views, scratch, j as usize))
             .collect();

@@ -225,7 +225,9 @@ impl Locator {
         let prepared = prepare(&self.cfg, &self.grid, views)?;
         let (hypotheses, rejected, reached) =
             counting::locate(&self.cfg, &self.grid, &prepared, &mut self.scratch, images);
-        finish(&self.cfg, &prepared, hypotheses, rejected, reached)
+        finish(
+            &self.cfg, &self.grid, &prepared, hypotheses, rejected, reached,
+        )
     }
 }
 
@@ -316,7 +318,7 @@ pub(crate) fn select(
             cell: c.cell,
             log_likelihood: c.log_likelihood,
             num_views: c.views.count_ones() as usize,
-            wrist_angle: strongest_wrist_angle(views, &p),
+            wrist_angle: strongest_wrist_angle(views, grid.ijk(c.cell)),
         });
     }
     (hypotheses, rejected)
@@ -325,6 +327,7 @@ pub(crate) fn select(
 /// The checks shared by both algorithms once the hypotheses are chosen.
 pub(crate) fn finish(
     cfg: &LocatorConfig,
+    grid: &Grid,
     views: &[PreparedView],
     hypotheses: Vec<Hypothesis>,
     rejected_by_correspondence: usize,
@@ -333,7 +336,7 @@ pub(crate) fn finish(
     let Some(best) = hypotheses.first() else {
         return Err(LocateError::NoCellReached);
     };
-    check_triangulation(cfg, views, best)?;
+    check_triangulation(cfg, views, best, grid.ijk(best.cell))?;
     Ok(Located {
         hypotheses,
         cells_scored,
@@ -341,10 +344,10 @@ pub(crate) fn finish(
     })
 }
 
-fn strongest_wrist_angle(views: &[PreparedView], p: &Point3<f64>) -> f64 {
+fn strongest_wrist_angle(views: &[PreparedView], ijk: [usize; 3]) -> f64 {
     let mut best = (f64::NEG_INFINITY, 0.0);
     for v in views {
-        if let Some((u, px_v, z)) = v.project(p) {
+        if let Some((u, px_v, z)) = v.project_cell(ijk) {
             for r in &v.rays {
                 let s = match v.spread(r, u, px_v, z) {
                     model::Spread::Mono(s) | model::Spread::Stereo(s) => s,
@@ -365,14 +368,13 @@ fn check_triangulation(
     cfg: &LocatorConfig,
     views: &[PreparedView],
     best: &Hypothesis,
+    ijk: [usize; 3],
 ) -> Result<(), LocateError> {
-    let supporting: Vec<&PreparedView> = views
-        .iter()
-        .filter(|v| v.field(&best.position).reached)
-        .collect();
+    let supporting: Vec<&PreparedView> =
+        views.iter().filter(|v| v.field_cell(ijk).reached).collect();
     if supporting
         .iter()
-        .any(|v| v.field(&best.position).ln_stereo.is_finite())
+        .any(|v| v.field_cell(ijk).ln_stereo.is_finite())
     {
         return Ok(());
     }

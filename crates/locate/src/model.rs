@@ -111,6 +111,10 @@ pub struct PreparedView {
     /// every visited cell is the hot loop.
     to_camera: Matrix3<f64>,
     centre: Point3<f64>,
+    /// Per grid axis, per index along it: that coordinate's share of the
+    /// homogeneous pixel h = K R (p - c) of a cell centre p, so that a cell's
+    /// projection is three table reads and six additions ([`Self::project_cell`]).
+    axis_terms: [Vec<[f64; 3]>; 3],
     pub rays: Vec<Ray>,
     background: f64,
     k_cells: f64,
@@ -133,16 +137,30 @@ impl PreparedView {
             .collect();
         let sigma = cfg.sigma_px;
         let sigma_w = cfg.sigma_depth;
+        let to_camera = view
+            .camera
+            .pose()
+            .rotation
+            .inverse()
+            .to_rotation_matrix()
+            .into_inner();
+        let centre = view.camera.centre();
+        let k = view.camera.intrinsics();
+        let kr = Matrix3::new(k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0) * to_camera;
+        let axis_terms = std::array::from_fn(|a| {
+            let col = kr.column(a);
+            (0..grid.dims()[a])
+                .map(|i| {
+                    let x = grid.coordinate(a, i) - centre[a];
+                    [col[0] * x, col[1] * x, col[2] * x]
+                })
+                .collect()
+        });
         Self {
             name: view.name.clone(),
-            to_camera: view
-                .camera
-                .pose()
-                .rotation
-                .inverse()
-                .to_rotation_matrix()
-                .into_inner(),
-            centre: view.camera.centre(),
+            to_camera,
+            centre,
+            axis_terms,
             camera: view.camera,
             rays,
             background: view.background,
@@ -174,6 +192,28 @@ impl PreparedView {
         Some((k.fx * c.x / c.z + k.cx, k.fy * c.y / c.z + k.cy, c.z))
     }
 
+    /// Pixel coordinates and camera depth of the centre of grid cell
+    /// (i, j, k), if in front: h = T_x[i] + (T_y[j] + T_z[k]), u = h_x / h_z,
+    /// v = h_y / h_z through one reciprocal. This is the one formula both
+    /// algorithms use for cells (the counting walk hoists T_y[j] + T_z[k]
+    /// out of a row along x), so they agree bit for bit; [`Self::project`]
+    /// is the same map for arbitrary points, equal up to rounding.
+    #[inline]
+    pub fn project_cell(&self, [i, j, k]: [usize; 3]) -> Option<(f64, f64, f64)> {
+        let (x, y, z) = (
+            &self.axis_terms[0][i],
+            &self.axis_terms[1][j],
+            &self.axis_terms[2][k],
+        );
+        project_h(x, &[y[0] + z[0], y[1] + z[1], y[2] + z[2]])
+    }
+
+    /// The per-axis tables of [`Self::project_cell`].
+    #[inline]
+    pub(crate) fn axis_terms(&self) -> &[Vec<[f64; 3]>; 3] {
+        &self.axis_terms
+    }
+
     /// How ray `r` supports a point at pixel (u, v) and camera depth z, in
     /// log space: ln p + ln of the Eq. 1 Gaussian, -d^2 / 2 sigma^2, within
     /// 3 sigma; for a stereo candidate also within 3 sigma_w of the measured
@@ -181,11 +221,9 @@ impl PreparedView {
     #[inline]
     pub fn spread(&self, r: &Ray, u: f64, v: f64, z: f64) -> Spread {
         let c = &r.candidate;
-        let d2 = (u - c.u) * (u - c.u) + (v - c.v) * (v - c.v);
-        if d2 > self.max_px2 {
+        let Some(s) = self.gauss(r, u, v) else {
             return Spread::None;
-        }
-        let s = r.ln_p - d2 * self.inv_two_sigma2;
+        };
         match c.depth {
             None => Spread::Mono(s),
             Some(w) => {
@@ -199,7 +237,29 @@ impl PreparedView {
         }
     }
 
-    /// The view's field at a point, from every candidate (the reference way).
+    /// The pixel part of [`Self::spread`]: ln p - d^2 / 2 sigma^2 within 3 sigma.
+    #[inline]
+    pub fn gauss(&self, r: &Ray, u: f64, v: f64) -> Option<f64> {
+        let c = &r.candidate;
+        let d2 = (u - c.u) * (u - c.u) + (v - c.v) * (v - c.v);
+        if d2 > self.max_px2 {
+            return None;
+        }
+        Some(r.ln_p - d2 * self.inv_two_sigma2)
+    }
+
+    /// The view's field at a cell's centre, from every candidate (the reference way).
+    pub fn field_cell(&self, ijk: [usize; 3]) -> Field {
+        let mut f = Field::default();
+        if let Some((u, v, z)) = self.project_cell(ijk) {
+            for r in &self.rays {
+                f.add(self.spread(r, u, v, z));
+            }
+        }
+        f
+    }
+
+    /// The view's field at a point, from every candidate.
     pub fn field(&self, p: &Point3<f64>) -> Field {
         let mut f = Field::default();
         if let Some((u, v, z)) = self.project(p) {
@@ -230,6 +290,18 @@ impl PreparedView {
     pub fn cells_on_ray(&self) -> f64 {
         self.k_cells
     }
+}
+
+/// [`PreparedView::project_cell`] from a cell's x share and the sum of its
+/// y and z shares.
+#[inline]
+pub(crate) fn project_h(x: &[f64; 3], yz: &[f64; 3]) -> Option<(f64, f64, f64)> {
+    let hz = x[2] + yz[2];
+    if hz <= 1e-9 {
+        return None;
+    }
+    let r = 1.0 / hz;
+    Some(((x[0] + yz[0]) * r, (x[1] + yz[1]) * r, hz))
 }
 
 /// One candidate's support for one point.

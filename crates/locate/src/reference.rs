@@ -13,14 +13,14 @@ pub fn score_all(cfg: &LocatorConfig, grid: &Grid, views: &[PreparedView]) -> Ve
     let min_z = cfg.table_z.unwrap_or(f64::NEG_INFINITY);
     let mut out = Vec::new();
     for j in 0..grid.len() {
-        let p = grid.centre(j);
-        if p.z < min_z {
+        let ijk = grid.ijk(j);
+        if grid.coordinate(2, ijk[2]) < min_z {
             continue;
         }
         let mut sum = 0.0;
         let mut mask = 0u32;
         for (i, v) in views.iter().enumerate() {
-            let f = v.field(&p);
+            let f = v.field_cell(ijk);
             if f.reached {
                 mask |= 1 << i;
             }
@@ -48,5 +48,5 @@ pub fn locate(
     let prepared = prepare(cfg, &grid, views)?;
     let mut cells = score_all(cfg, &grid, &prepared);
     let (hypotheses, rejected) = select(cfg, &grid, &prepared, &mut cells, images);
-    finish(cfg, &prepared, hypotheses, rejected, cells.len())
+    finish(cfg, &grid, &prepared, hypotheses, rejected, cells.len())
 }
