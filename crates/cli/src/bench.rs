@@ -128,10 +128,6 @@ impl Plan {
     }
 }
 
-fn in_netns() -> bool {
-    std::env::var(netns::IN_NETNS_ENV).is_ok_and(|v| v == "1")
-}
-
 pub fn bus(args: &BusArgs) -> Result<()> {
     // Environment handshake: this process is the Rust echo of a running
     // benchmark, not a benchmark (see the module comment).
@@ -139,7 +135,7 @@ pub fn bus(args: &BusArgs) -> Result<()> {
         return echo_main();
     }
     let plan = Plan::new(args)?;
-    if !args.codec_only && !in_netns() {
+    if !args.codec_only && !netns::in_netns() {
         // Re-run this very command isolated: udpm must never use the host's network.
         let exe = std::env::current_exe().context("locating the stair executable")?;
         let mut argv = vec![exe.display().to_string()];
@@ -617,7 +613,7 @@ fn rust_round(
 fn echo_main() -> Result<()> {
     let var = |k: &str| std::env::var(k).with_context(|| format!("{k} is not set"));
     let (url, ping, pong) = (var(ECHO_URL_ENV)?, var(ECHO_PING_ENV)?, var(ECHO_PONG_ENV)?);
-    if !in_netns() && url.starts_with("udpm://") {
+    if !netns::in_netns() && url.starts_with("udpm://") {
         bail!("refusing to open {url} outside a private network namespace");
     }
     // Stop when the benchmark closes our stdin (or dies).

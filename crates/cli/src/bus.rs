@@ -67,10 +67,6 @@ pub fn test_image(index: u32, width: i32, height: i32) -> image_t {
     img
 }
 
-fn in_netns() -> bool {
-    std::env::var(netns::IN_NETNS_ENV).is_ok_and(|v| v == "1")
-}
-
 fn common_args(a: &CheckArgs) -> Vec<String> {
     vec![
         "--count".into(),
@@ -93,7 +89,7 @@ fn common_args(a: &CheckArgs) -> Vec<String> {
 /// Sender side: starts the receiver process, publishes, reports.
 pub fn check(args: &CheckArgs) -> Result<()> {
     let exe = std::env::current_exe().context("locating the stair executable")?;
-    if !in_netns() {
+    if !netns::in_netns() {
         // Re-run this very command isolated: udpm must never use the host's network.
         let mut argv = vec![exe.display().to_string(), "bus".into(), "check".into()];
         argv.extend(common_args(args));
@@ -179,7 +175,7 @@ pub fn check(args: &CheckArgs) -> Result<()> {
 
 /// Receiver side: counts and verifies images, prints one JSON report line.
 pub fn receive(args: &CheckArgs) -> Result<()> {
-    if !in_netns() && args.url.starts_with("udpm://") {
+    if !netns::in_netns() && args.url.starts_with("udpm://") {
         bail!(
             "refusing to open {} outside a private network namespace (run it via `stair netns`)",
             args.url

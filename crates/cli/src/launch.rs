@@ -236,15 +236,12 @@ impl Drop for Supervisor {
     }
 }
 
-/// Whether this process already runs inside a private network namespace.
-pub fn in_netns() -> bool {
-    std::env::var(netns::IN_NETNS_ENV).is_ok_and(|v| v == "1")
-}
+pub use crate::netns::in_netns;
 
 /// Re-runs this command in a private namespace when `url` is udpm and we
 /// are not in one yet; returns Ok(true) when it did (and the child ran).
 pub fn reexec_isolated_if_needed(url: &str, subcommand_args: &[String]) -> Result<bool> {
-    if !url.starts_with("udpm://") || in_netns() {
+    if !url.starts_with("udpm://") || netns::in_netns() {
         return Ok(false);
     }
     let exe = std::env::current_exe().context("locating the stair executable")?;

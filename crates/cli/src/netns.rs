@@ -12,6 +12,11 @@ use std::process::Command;
 /// Set in the environment of processes already inside such a namespace.
 pub const IN_NETNS_ENV: &str = "STAIR_IN_NETNS";
 
+/// Whether this process runs inside a namespace made by [`isolated_command`].
+pub fn in_netns() -> bool {
+    std::env::var(IN_NETNS_ENV).is_ok_and(|v| v == "1")
+}
+
 const SETUP: &str = "set -e
 ip link set lo up
 ip link set lo multicast on
