@@ -27,6 +27,7 @@ use lcmtypes::stair::{
 };
 use nodes::executive::{wrist_viewpoints, ExecutiveConfig, StackChannels};
 use std::fs::File;
+use std::hash::{Hash, Hasher};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
@@ -75,43 +76,55 @@ fn root() -> PathBuf {
 }
 
 /// lcm-gen -x on the contract, then arm_driver.cpp against Debian's liblcm
-/// (as tests/cpp/lcm_interop.rs builds it), once per test executable.
+/// (as tests/cpp/lcm_interop.rs builds it). Kept in the target directory
+/// under a hash of its sources and flags, so only a change rebuilds it.
 fn arm_driver() -> &'static Path {
-    static BUILT: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
-    let (_, exe) = BUILT.get_or_init(|| {
-        let dir = tempfile::Builder::new()
-            .prefix("executive-cpp-")
-            .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
-            .expect("tempdir");
-        let gen = dir.path().join("gen");
-        std::fs::create_dir_all(&gen).unwrap();
-        let lcm_files: Vec<PathBuf> = std::fs::read_dir(root().join("lcmtypes/stair"))
+    static BUILT: OnceLock<PathBuf> = OnceLock::new();
+    BUILT.get_or_init(|| {
+        let source = root().join("tests/cpp/arm_driver.cpp");
+        let mut lcm_files: Vec<PathBuf> = std::fs::read_dir(root().join("lcmtypes/stair"))
             .unwrap()
             .map(|e| e.unwrap().path())
             .filter(|p| p.extension().is_some_and(|e| e == "lcm"))
             .collect();
-        run(Command::new("lcm-gen")
-            .arg("-x")
-            .arg("--cpp-hpath")
-            .arg(&gen)
-            .args(&lcm_files));
+        lcm_files.sort();
         let flags = run(Command::new("pkg-config").args(["--cflags", "--libs", "lcm"]));
         let flags: Vec<String> = String::from_utf8_lossy(&flags.stdout)
             .split_whitespace()
             .map(str::to_string)
             .collect();
+        let mut h = std::hash::DefaultHasher::new();
+        for f in std::iter::once(&source).chain(&lcm_files) {
+            f.file_name().hash(&mut h);
+            std::fs::read(f).unwrap().hash(&mut h);
+        }
+        flags.hash(&mut h);
+        let tmp = Path::new(env!("CARGO_TARGET_TMPDIR"));
+        let cached = tmp.join(format!("arm_driver-{:016x}", h.finish()));
+        if cached.is_file() {
+            return cached;
+        }
+        let dir = tempfile::tempdir_in(tmp).expect("tempdir");
+        let gen = dir.path().join("gen");
+        std::fs::create_dir_all(&gen).unwrap();
+        run(Command::new("lcm-gen")
+            .arg("-x")
+            .arg("--cpp-hpath")
+            .arg(&gen)
+            .args(&lcm_files));
         let exe = dir.path().join("arm_driver");
         run(Command::new("c++")
             .args(["-std=c++17", "-Wall", "-Wextra", "-Werror", "-O1", "-g"])
             .arg("-isystem")
             .arg(&gen)
-            .arg(root().join("tests/cpp/arm_driver.cpp"))
+            .arg(&source)
             .arg("-o")
             .arg(&exe)
             .args(&flags));
-        (dir, exe)
-    });
-    exe
+        // Atomic: a concurrent run sees no file or a whole one.
+        std::fs::rename(&exe, &cached).unwrap();
+        cached
+    })
 }
 
 /// Kills the re-run's whole process group (it and everything it started)
@@ -311,7 +324,7 @@ enum Event {
     Status(arm_status_t),
     Trajectory(joint_trajectory_t),
     Gripper(gripper_command_t),
-    Plan(plan_result_t),
+    Plan(Box<plan_result_t>),
     Locate(locate_request_t),
     Result(pick_result_t),
 }
@@ -383,7 +396,7 @@ impl Bus {
             } else if c == ch.gripper_command {
                 Event::Gripper(decode::<gripper_command_t>(c, bytes))
             } else if c == sc.plan_result {
-                Event::Plan(decode::<plan_result_t>(c, bytes))
+                Event::Plan(Box::new(decode::<plan_result_t>(c, bytes)))
             } else if c == sc.locate_request {
                 let r = decode::<locate_request_t>(c, bytes);
                 if self.locator {
@@ -476,13 +489,15 @@ impl Bus {
     }
 }
 
+/// (image utime, arm positions it was taken at) of every image sent.
+type Shots = Arc<Mutex<Vec<(i64, Vec<f64>)>>>;
+
 /// The wrist camera: every ~66 ms an RGB image stamped with the newest
 /// status's time and carrying the camera model at that status's positions.
 struct Camera {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<Result<(), String>>>,
-    /// (image utime, arm positions it was taken at) of every image sent.
-    shots: Arc<Mutex<Vec<(i64, Vec<f64>)>>>,
+    shots: Shots,
 }
 
 impl Camera {
@@ -806,7 +821,7 @@ fn pick_with_the_cpp_driver(driver: &Path) {
         .events
         .iter()
         .filter_map(|e| match e {
-            Event::Plan(p) if p.request_id == request_id => Some(p),
+            Event::Plan(p) if p.request_id == request_id => Some(&**p),
             _ => None,
         })
         .collect();
@@ -905,12 +920,23 @@ fn pick_with_the_cpp_driver(driver: &Path) {
             .any(|(i, s)| i > close_at && i < lift_sent && s.gripper_opening < 1e-9),
         "the fingers closed fully before the lift"
     );
-    // Held for the hold time after the lift, then back home for the next pick.
+    // Held for the hold time (1 s) after the lift: the hand is let go of
+    // only then (both clocks are this host's wall clock).
     let lift_done_utime = bus
         .statuses()
         .find(|(i, _)| *i == lift_done)
         .map(|(_, s)| s.utime)
         .unwrap();
+    let (_, release) = grippers
+        .iter()
+        .find(|(i, _)| *i > lift_done)
+        .unwrap_or_else(|| panic!("the hand was not opened again after the lift: {grippers:?}"));
+    let held_us = release.utime - lift_done_utime;
+    assert!(
+        held_us >= 1_000_000,
+        "the hand was opened {held_us} us after the lift, before the 1 s hold"
+    );
+    // Then back home for the next pick, before the result.
     let result_at = bus
         .events
         .iter()
@@ -921,11 +947,6 @@ fn pick_with_the_cpp_driver(driver: &Path) {
         .filter(|(i, s)| *i < result_at && s.state == arm_status_t::STATE_DONE)
         .last()
         .expect("statuses before the result");
-    assert!(
-        last_done.utime - lift_done_utime >= 1_000_000,
-        "the hold lasted {} us of robot time",
-        last_done.utime - lift_done_utime
-    );
     assert!(
         max_diff(&last_done.positions, &home) < TOL,
         "the arm is home after the pick: {:?}",
