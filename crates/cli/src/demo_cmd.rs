@@ -109,6 +109,10 @@ pub struct DemoArgs {
     /// Wall-clock seconds a pick may take before it counts as timed out.
     #[arg(long, default_value_t = 300.0)]
     pick_timeout: f64,
+    /// Record every message on the bus to this LCM log with Debian's
+    /// lcm-logger (overwritten if it exists); `stair replay FILE` checks it.
+    #[arg(long, value_name = "FILE.lcm")]
+    record: Option<PathBuf>,
 }
 
 impl DemoArgs {
@@ -135,6 +139,10 @@ impl DemoArgs {
         if let Some(o) = &self.object {
             v.push("--object".into());
             v.push(o.clone());
+        }
+        if let Some(r) = &self.record {
+            v.push("--record".into());
+            v.push(r.display().to_string());
         }
         v
     }
@@ -190,8 +198,161 @@ fn object_for_trial(args: &DemoArgs, k: usize) -> String {
     names[k % names.len()].to_string()
 }
 
+/// Debian's `lcm-logger` recording the bus while the demo runs, stopped
+/// with SIGINT (it then writes out what it holds and closes the file).
+struct Recorder {
+    child: Option<std::process::Child>,
+    path: PathBuf,
+}
+
+/// `lcm-logger`'s path, or an error naming the package that has it.
+fn find_lcm_logger() -> Result<PathBuf> {
+    std::env::var_os("PATH")
+        .and_then(|p| {
+            std::env::split_paths(&p)
+                .map(|d| d.join("lcm-logger"))
+                .find(|f| f.is_file())
+        })
+        .context(
+            "--record needs Debian's lcm-logger, which is not on PATH: install the liblcm-bin \
+             package (apt-get install liblcm-bin, or bash tests/setup.sh)",
+        )
+}
+
+impl Recorder {
+    fn start(path: &std::path::Path, url: &str) -> Result<Self> {
+        use std::io::BufRead;
+        let exe = find_lcm_logger()?;
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("creating {} for the log", dir.display()))?;
+        }
+        // A stale file would look like a log from this run.
+        match std::fs::remove_file(path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(e).with_context(|| format!("replacing {}", path.display())),
+        }
+        // Debian 1.3.1's lcm-logger takes the URL only as --lcm-url=URL.
+        let mut child = std::process::Command::new(&exe)
+            .arg("-q")
+            .arg("-f")
+            .arg(format!("--lcm-url={url}"))
+            .arg(path)
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .with_context(|| format!("starting {}", exe.display()))?;
+        for stream in [
+            child
+                .stdout
+                .take()
+                .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+            child
+                .stderr
+                .take()
+                .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            std::thread::spawn(move || {
+                for line in std::io::BufReader::new(stream)
+                    .lines()
+                    .map_while(Result::ok)
+                {
+                    eprintln!("[lcm-logger] {line}");
+                }
+            });
+        }
+        let mut rec = Self {
+            child: Some(child),
+            path: path.to_path_buf(),
+        };
+        // It creates the file just before it subscribes; the nodes start
+        // after both (nothing of interest is sent before the first trial).
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !path.exists() {
+            rec.check()?;
+            if Instant::now() > deadline {
+                bail!("lcm-logger did not create {} within 10 s", path.display());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        std::thread::sleep(Duration::from_millis(300));
+        rec.check()?;
+        tracing::info!("demo: recording the bus to {}", path.display());
+        Ok(rec)
+    }
+
+    /// Fails when the logger has exited.
+    fn check(&mut self) -> Result<()> {
+        if let Some(child) = &mut self.child {
+            if let Some(status) = child.try_wait()? {
+                self.child = None;
+                bail!(
+                    "the lcm-logger process exited ({status}); the log {} is incomplete; its \
+                     output is above, prefixed [lcm-logger]",
+                    self.path.display()
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// SIGINT, then up to 10 s for it to write out and close the log.
+    fn stop(&mut self) -> Result<()> {
+        let Some(mut child) = self.child.take() else {
+            return Ok(());
+        };
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe {
+            libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+        }
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            if let Some(status) = child.try_wait()? {
+                if !status.success() {
+                    bail!(
+                        "lcm-logger exited with {status} when stopped; the log {} may be incomplete",
+                        self.path.display()
+                    );
+                }
+                return Ok(());
+            }
+            if Instant::now() > deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                bail!(
+                    "lcm-logger did not stop within 10 s of SIGINT and was killed; the log {} may \
+                     end in a cut event",
+                    self.path.display()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        // A demo that failed still leaves a complete log of what happened.
+        if self.child.is_some() {
+            match self.stop() {
+                Ok(()) => eprintln!("demo: bus log (up to the failure): {}", self.path.display()),
+                Err(e) => tracing::warn!("demo: {e:#}"),
+            }
+        }
+    }
+}
+
 pub fn run_demo(args: &DemoArgs) -> Result<()> {
     let url = lcm::DEFAULT_URL.to_string();
+    if args.record.is_some() {
+        // Before anything starts, so that a missing tool fails at once.
+        find_lcm_logger()?;
+    }
     if launch::reexec_isolated_if_needed(&url, &args.to_argv())? {
         return Ok(());
     }
@@ -228,6 +389,12 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         ("LCM_DEFAULT_URL".into(), url.clone()),
         ("RUST_LIB_BACKTRACE".into(), "0".into()),
     ];
+    // Started first, so that the log has the nodes' first messages too.
+    let mut recorder = args
+        .record
+        .as_deref()
+        .map(|p| Recorder::start(p, &url))
+        .transpose()?;
     let mut sup = Supervisor::new(env)?;
     // A node that dies here has a reason that a restart will not fix (a
     // bad model path, an unreachable view): the demo stops and says so.
@@ -322,9 +489,26 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             ))
         );
         trials.push(trial);
+        if let Some(r) = &mut recorder {
+            r.check()?;
+        }
     }
     sup.stop_all();
-    report(args, &trials)
+    // After the nodes, so that their last messages are in the log.
+    if let Some(r) = &mut recorder {
+        r.stop()?;
+    }
+    report(args, &trials)?;
+    if let Some(r) = &recorder {
+        let bytes = std::fs::metadata(&r.path).map_or(0, |m| m.len());
+        println!(
+            "bus log: {} ({:.1} MB); check it with `stair replay {}`",
+            r.path.display(),
+            bytes as f64 / 1e6,
+            r.path.display()
+        );
+    }
+    Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -9,6 +9,7 @@ mod log_dump;
 mod netns;
 mod node_cmd;
 mod plan_cmd;
+mod replay_cmd;
 mod sim_cmd;
 mod spy;
 mod synth_cmd;
@@ -59,6 +60,10 @@ enum Command {
     /// up objects in the simulator; prints a table like the paper's Table 1
     /// and writes snapshots and a JSON report.
     Demo(demo_cmd::DemoArgs),
+    /// Re-run the detector and the locator on a recorded log (`stair demo
+    /// --record`) and check that they reproduce the logged candidates and
+    /// hypotheses bit for bit; exit status 1 on any difference or damage.
+    Replay(replay_cmd::ReplayArgs),
     /// Start the processes of a launch file, prefix their logs, restart
     /// those configured to, stop them all on Ctrl-C.
     Launch(launch::LaunchArgs),
@@ -176,6 +181,7 @@ fn main() -> Result<()> {
         Command::Plan(args) => plan_cmd::run(&args),
         Command::Demo(args) => demo_cmd::run_demo(&args),
         Command::Launch(args) => launch::run(&args),
+        Command::Replay(args) => replay_cmd::run(&args),
         Command::Synth(args) => synth_cmd::run(&args),
         Command::Train(args) => train_cmd::train(&args),
         Command::Eval(args) => train_cmd::eval(&args),

@@ -299,6 +299,26 @@ pub fn attach_depth(out: &mut grasp_candidates_t, depth: &image_t) -> Result<(),
     Ok(())
 }
 
+/// One colour image as the node handles it: [`detect_image`], then the
+/// candidates' depths from `depth` (the camera's latest stereo depth
+/// image) when it has the image's utime. A bad depth image costs the
+/// depths, not the detections (logged). `stair replay` calls this too, so
+/// a replayed log goes down the node's own path.
+pub fn detect_frame(
+    extractor: &mut vision::FeatureExtractor,
+    models: &learn::ModelSet,
+    cfg: &DetectorNodeConfig,
+    img: &image_t,
+    depth: Option<&image_t>,
+) -> Result<grasp_candidates_t, ImageError> {
+    let mut out = detect_image(extractor, models, cfg, img)?;
+    let depth = depth.filter(|d| d.camera == img.camera && d.utime == img.utime);
+    if let Some(Err(e)) = depth.map(|d| attach_depth(&mut out, d)) {
+        tracing::warn!("detector node: candidates without depth: {e}");
+    }
+    Ok(out)
+}
+
 /// Runs the detector node until `stop` is set (or `cfg.max_images` images
 /// were handled): subscribes to `cfg.image_channel` on `lcm` and publishes
 /// one `grasp_candidates_t` per good image on `cfg.candidates_channel`.
@@ -360,13 +380,8 @@ pub fn run_detector(
             stats.images -= 1;
             continue;
         }
-        let depth = depths.get(&img.camera).filter(|d| d.utime == img.utime);
-        match detect_image(&mut extractor, models, cfg, &img) {
-            Ok(mut out) => {
-                // A bad depth image costs the depths, not the detections.
-                if let Some(Err(e)) = depth.map(|d| attach_depth(&mut out, d)) {
-                    tracing::warn!("detector node: candidates without depth: {e}");
-                }
+        match detect_frame(&mut extractor, models, cfg, &img, depths.get(&img.camera)) {
+            Ok(out) => {
                 lcm.publish(&cfg.candidates_channel, &out)?;
                 stats.published += 1;
                 tracing::debug!(
