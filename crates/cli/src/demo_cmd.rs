@@ -489,7 +489,8 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             ))
         );
         trials.push(trial);
-        if let Some(r) = &mut recorder {
+        // Ctrl-C reaches the logger too, which then ends cleanly.
+        if let Some(r) = recorder.as_mut().filter(|_| !stop.load(Ordering::Relaxed)) {
             r.check()?;
         }
     }
