@@ -1084,4 +1084,29 @@ fn fault_reported(driver: &Path) {
         !bus.events.iter().any(|e| matches!(e, Event::Locate(_))),
         "no views were collected from a faulted arm"
     );
+    // Nor did it send the arm home, which would have cleared the fault
+    // without an operator: statuses after the result still say FAULT.
+    let later = bus.wait_for(
+        &mut stack,
+        Duration::from_secs(5),
+        "an arm_status_t after the result",
+        |e| match e {
+            Event::Status(s) => Some(s.clone()),
+            _ => None,
+        },
+    );
+    assert_eq!(
+        later.state,
+        arm_status_t::STATE_FAULT,
+        "the executive cleared the driver's fault: {later:?}"
+    );
+    let trajectories = bus
+        .events
+        .iter()
+        .filter(|e| matches!(e, Event::Trajectory(_)))
+        .count();
+    assert_eq!(
+        trajectories, 1,
+        "only the test's own bad trajectory went to the arm"
+    );
 }

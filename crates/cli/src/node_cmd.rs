@@ -63,10 +63,12 @@ pub fn run(command: &NodeCommand) -> Result<()> {
 }
 
 fn detector(args: &DetectorArgs) -> Result<()> {
+    // The bus first: refusing udpm outside a private namespace comes before
+    // anything else can go wrong.
+    let lcm = open_lcm(&args.lcm_url)?;
     let ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).expect("valid patch");
     let models = learn::ModelSet::load(&args.model, &detector::model_layout(&ex))
         .with_context(|| format!("loading the model {}", args.model.display()))?;
-    let lcm = open_lcm(&args.lcm_url)?;
     let cfg = nodes::DetectorNodeConfig {
         image_channel: args.image_channel.clone(),
         candidates_channel: args.candidates_channel.clone(),
@@ -93,7 +95,7 @@ fn open_lcm(lcm_url: &Option<String>) -> Result<lcm::Lcm> {
         .clone()
         .or_else(|| std::env::var(lcm::URL_ENV).ok().filter(|u| !u.is_empty()))
         .unwrap_or_else(|| lcm::DEFAULT_URL.to_owned());
-    let isolated = std::env::var(netns::IN_NETNS_ENV).is_ok_and(|v| v == "1");
+    let isolated = netns::in_netns();
     if url.starts_with("udpm://") && !isolated {
         bail!(
             "refusing to open {url} outside a private network namespace (run it via `stair netns`)"

@@ -715,10 +715,20 @@ impl<'a> Executive<'a> {
                 result.message = f.message;
             }
         }
-        // Back to rest whatever happened, so that the next pick starts clean.
-        let home = self.robot.config().driver.home.clone();
-        if let Err(f) = self.move_to(&home, "returning home") {
-            tracing::warn!("executive: {}", f.message);
+        // Back to rest, so that the next pick starts clean; but never after
+        // a fault: a driver takes a valid trajectory as clearing its fault,
+        // and on a real arm that is the operator's decision.
+        let faulted = result.outcome == pick_result_t::OUTCOME_FAULT
+            || self
+                .refresh_status(self.cfg.status_timeout)
+                .is_ok_and(|s| s.state == arm_status_t::STATE_FAULT);
+        if faulted {
+            tracing::warn!("executive: the arm is faulted; leaving it where it is");
+        } else {
+            let home = self.robot.config().driver.home.clone();
+            if let Err(f) = self.move_to(&home, "returning home") {
+                tracing::warn!("executive: {}", f.message);
+            }
         }
         result.duration = started.elapsed().as_secs_f64();
         result.utime = now_utime();
