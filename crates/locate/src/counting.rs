@@ -1,306 +1,374 @@
-//! The counting algorithm of Sec. 3.5: walk each candidate ray (P above the
-//! threshold) through the grid, visiting only cells whose centres can be
-//! within 3 sigma of it, and keep each view's field there. Then score only
-//! what can win: every reached cell gets a cheap upper bound on its Eq. 9
-//! sum, and exact sums are computed best-bound first until no unscored cell
-//! could enter the top k. Cells are evaluated through the same functions as
-//! the reference (the same cell projection, [`PreparedView::project_cell`],
-//! the same [`PreparedView::gauss`] and [`PreparedView::term`]), so the
-//! result is the reference's, bit for bit.
+//! The counting algorithm of Sec. 3.5: find, for each candidate ray (P above
+//! the threshold), the cells whose centres lie within 3 sigma of it, without
+//! testing the others; then score only what can win: the cells several views
+//! reach get a cheap upper bound on their Eq. 9 sum, and exact sums are
+//! computed best-bound first until no unscored cell could enter the top k.
+//!
+//! A ray's cells are found as spans along x: on each grid line parallel to x
+//! that its 3-sigma cone crosses, the cone's cells are an interval, the roots
+//! of a quadratic. Only cells within [`EDGE`] of an interval's ends are
+//! tested one by one. The spans of all rays of all views, sorted by line,
+//! give how many cells some ray reaches and which cells several views reach,
+//! cell by cell along a line, with no memory the size of the grid.
+//!
+//! Every membership test, bound and exact score goes through the reference's
+//! own functions ([`PreparedView::project_cell`], [`PreparedView::spread`],
+//! [`PreparedView::field_cell`], [`PreparedView::term`]), so the result is
+//! the reference's, bit for bit.
 
-use crate::model::{project_h, Field, PreparedView, Ray, Spread};
+use crate::model::{project_h, Field, PreparedView, Spread};
 use crate::{select, GrayView, Grid, Hypothesis, LocatorConfig, ScoredCell};
 
-/// Reusable per-call memory: dense per-view fields over the whole grid
-/// (one load per visit), reset after each call only where touched.
+/// How close to a computed end of a cone interval, in cells, a cell is
+/// tested one by one rather than taken to be inside or outside: far more
+/// than the rounding of the quadratic (about 1e-7 cells where a line is
+/// tangent to the cone, 1e-13 elsewhere), and rarely met.
+const EDGE: f64 = 1e-3;
+
+/// The cells `lo..=hi` of grid line `line` (the line along x at y index
+/// `line % ny`, z index `line / ny`) that ray `ray` reaches.
+#[derive(Debug, Clone, Copy, Default)]
+struct Span {
+    line: u32,
+    lo: u32,
+    hi: u32,
+    ray: u32,
+}
+
+/// Reusable per-call memory.
 pub(crate) struct Scratch {
-    cells: usize,
-    /// Per view, per cell: the best ln P of a monocular / stereo candidate.
-    /// A view's stereo field is only written (and read) when the view has a
-    /// stereo candidate.
-    mono: Vec<Vec<f64>>,
-    stereo: Vec<Vec<f64>>,
-    has_stereo: Vec<bool>,
-    /// Per view: cells whose field is set, in touch order, each once.
-    touched: Vec<Vec<u32>>,
-    /// Cells reached by at least two views, each once.
-    shared: Vec<u32>,
-    /// Per cell: bit set of the views that reach it.
-    views: Vec<u32>,
+    spans: Vec<Span>,
+    sorted: Vec<Span>,
+    /// Where each line's spans start in `sorted` (one more entry than lines).
+    line_start: Vec<u32>,
+    /// Per x index of the line being swept: the views reaching the cell.
+    mask: Vec<u32>,
+    /// Per x index and view of the line being swept: the best monocular
+    /// ln P, then the best stereo ln P.
+    best: Vec<f64>,
+    /// Cells at least two views reach, with their bounds.
+    shared: Vec<(f64, u32)>,
 }
 
 impl Scratch {
-    pub(crate) fn new(cells: usize) -> Self {
+    pub(crate) fn new(_cells: usize) -> Self {
         Self {
-            cells,
-            mono: Vec::new(),
-            stereo: Vec::new(),
-            has_stereo: Vec::new(),
-            touched: Vec::new(),
+            spans: Vec::new(),
+            sorted: Vec::new(),
+            line_start: Vec::new(),
+            mask: Vec::new(),
+            best: Vec::new(),
             shared: Vec::new(),
-            views: vec![0; cells],
-        }
-    }
-
-    /// Undoes the previous call's writes and makes room for `views` views.
-    fn begin(&mut self, views: &[PreparedView]) {
-        for i in 0..self.touched.len() {
-            let (mono, stereo) = (&mut self.mono[i], &mut self.stereo[i]);
-            let stereo_used = self.has_stereo[i];
-            for &j in &self.touched[i] {
-                let j = j as usize;
-                mono[j] = f64::NEG_INFINITY;
-                if stereo_used {
-                    stereo[j] = f64::NEG_INFINITY;
-                }
-                self.views[j] = 0;
-            }
-            self.touched[i].clear();
-        }
-        self.shared.clear();
-        while self.mono.len() < views.len() {
-            self.mono.push(vec![f64::NEG_INFINITY; self.cells]);
-            self.stereo.push(Vec::new());
-            self.has_stereo.push(false);
-            self.touched.push(Vec::new());
-        }
-        for (i, v) in views.iter().enumerate() {
-            let stereo = v.rays.iter().any(|r| r.candidate.depth.is_some());
-            if stereo && self.stereo[i].is_empty() {
-                self.stereo[i] = vec![f64::NEG_INFINITY; self.cells];
-            }
-            self.has_stereo[i] = stereo;
-        }
-    }
-
-    #[inline]
-    fn field(&self, view: usize, cell: usize) -> Field {
-        let ln_mono = self.mono[view][cell];
-        let ln_stereo = if self.has_stereo[view] {
-            self.stereo[view][cell]
-        } else {
-            f64::NEG_INFINITY
-        };
-        Field {
-            ln_mono,
-            ln_stereo,
-            reached: ln_mono > f64::NEG_INFINITY || ln_stereo > f64::NEG_INFINITY,
         }
     }
 }
 
-/// Where one view's walk writes: its fields, and the bookkeeping of which
-/// cells it reaches.
-struct Sink<'a> {
-    mono: &'a mut [f64],
-    stereo: &'a mut [f64],
-    masks: &'a mut [u32],
-    touched: &'a mut Vec<u32>,
-    shared: &'a mut Vec<u32>,
-    bit: u32,
-    reached: usize,
-}
-
-impl Sink<'_> {
-    /// The first time this view sets a field at cell `j`.
-    #[inline]
-    fn mark(&mut self, j: usize) {
-        let m = self.masks[j];
-        if m & self.bit == 0 {
-            if m == 0 {
-                self.reached += 1;
-            } else if m & (m - 1) == 0 {
-                self.shared.push(j as u32);
-            }
-            self.masks[j] = m | self.bit;
-            self.touched.push(j as u32);
-        }
-    }
-
-    #[inline]
-    fn mono(&mut self, j: usize, s: f64) {
-        let old = self.mono[j];
-        if s > old {
-            if old == f64::NEG_INFINITY {
-                self.mark(j);
-            }
-            self.mono[j] = s;
-        }
-    }
-
-    #[inline]
-    fn stereo(&mut self, j: usize, s: f64) {
-        let old = self.stereo[j];
-        if s > old {
-            if old == f64::NEG_INFINITY {
-                self.mark(j);
-            }
-            self.stereo[j] = s;
-        }
-    }
-}
-
-/// How far outside the computed ends of a row's cone interval cells are
-/// still visited, in cells: far more than the rounding of the quadratic
-/// (about 1e-7 cells where a row is tangent to the cone, 1e-13 elsewhere).
-const ROW_MARGIN: f64 = 1e-3;
-
-/// One candidate ray's walk through the grid: every cell whose centre may lie
-/// within its 3-sigma cone is visited (a superset; each is tested exactly).
-///
-/// Slices go along the ray's dominant axis a. In the slice where the ray is
-/// at p = o + t d, a cell centre q within angle theta of the ray satisfies
-/// |q - p| |d_a| <= |q - o| sin(theta) <= (t + |q - p|) alpha, where alpha =
-/// 3 sigma / f_min bounds theta (a pinhole maps angles to at least f_min
-/// pixels per radian); so rows lie within alpha t / (|d_a| - alpha) of p.
-/// Along each row the cone condition is a quadratic in the cell index: with
-/// h the homogeneous pixel of a cell (affine in its indices), A = h_x - u
-/// h_z, B = h_y - v h_z, it is A^2 + B^2 <= (3 sigma)^2 h_z^2. Its roots,
-/// widened by [`ROW_MARGIN`], bound the cells to test.
-struct RayWalk {
+/// A candidate ray by view and index.
+#[derive(Debug, Clone, Copy)]
+struct RayId {
+    view: usize,
     ray: usize,
-    o: nalgebra::Point3<f64>,
-    d: nalgebra::Vector3<f64>,
-    /// Dominant axis (slices), row axis (rows of a slice), cell axis (along a row).
-    axis: [usize; 3],
-    alpha: f64,
-    denom: f64,
-    depth: Option<(f64, f64)>,
-    depth_per_t: f64,
+}
+
+/// Whether ray `r` of view `v` reaches the centre of cell (i, j, k): the
+/// reference's test, through the reference's functions.
+#[inline]
+fn hits(v: &PreparedView, r: usize, ijk: [usize; 3]) -> bool {
+    match v.project_cell(ijk) {
+        Some((u, pv, z)) => !matches!(v.spread(&v.rays[r], u, pv, z), Spread::None),
+        None => false,
+    }
+}
+
+/// One ray's cone in the homogeneous pixel coordinates of cells: with h
+/// affine in the cell indices, A = h_x - u h_z, B = h_y - v h_z, the cone is
+/// A^2 + B^2 <= (3 sigma)^2 h_z^2.
+struct Cone {
     /// (A, B, h_z) at cell (0, 0, 0) and per unit step along each axis.
     base: [f64; 3],
     step: [[f64; 3]; 3],
     r2: f64,
-    /// The quadratic's leading coefficient along rows, and its inverse;
-    /// `None` when rows are too close to the cone's directions to solve
-    /// (every cell of such a row is tested).
-    qa: Option<(f64, f64)>,
 }
 
-impl RayWalk {
-    fn new(v: &PreparedView, ray: usize) -> Self {
-        let r: &Ray = &v.rays[ray];
-        let c = &r.candidate;
-        let camera_ray = v.camera.ray(c.u, c.v);
-        let (o, d) = (camera_ray.origin, camera_ray.direction.into_inner());
-        let k = *v.camera.intrinsics();
-        let (reach_px, reach_depth) = v.reach();
-        let alpha = reach_px / k.fx.min(k.fy);
-        let a = (0..3)
-            .max_by(|&i, &j| d[i].abs().total_cmp(&d[j].abs()))
-            .expect("three axes");
-        // Rows run along the other axis with the smaller memory stride (x
-        // before y before z), so a row's cells are contiguous or nearly.
-        let (row, b) = match a {
-            0 => (1, 2),
-            1 => (0, 2),
-            _ => (0, 1),
-        };
-        // The homogeneous pixel is affine in the cell indices; its exact
-        // per-axis tables give the affine map (up to rounding).
-        let terms = v.axis_terms();
+impl Cone {
+    fn new(v: &PreparedView, r: usize) -> Self {
+        let c = &v.rays[r].candidate;
         let to_abz = |h: [f64; 3]| [h[0] - c.u * h[2], h[1] - c.v * h[2], h[2]];
-        let mut base = [0.0; 3];
-        let mut step = [[0.0; 3]; 3];
-        for (axis, t) in terms.iter().enumerate() {
-            let (first, last) = (t[0], t[t.len() - 1]);
-            let n = (t.len() - 1).max(1) as f64;
-            for m in 0..3 {
-                base[m] += first[m];
-            }
-            step[axis] = to_abz([
-                (last[0] - first[0]) / n,
-                (last[1] - first[1]) / n,
-                (last[2] - first[2]) / n,
-            ]);
-        }
-        let base = to_abz(base);
-        let r2 = reach_px * reach_px;
-        let e = step[row];
-        let qa = e[0] * e[0] + e[1] * e[1] - r2 * e[2] * e[2];
-        let scale = e[0] * e[0] + e[1] * e[1] + r2 * e[2] * e[2];
+        let (base, steps) = v.affine_h();
+        let reach_px = v.reach().0;
         Self {
-            ray,
-            o,
-            d,
-            axis: [a, b, row],
-            alpha,
-            denom: d[a].abs() - alpha,
-            depth: c.depth.map(|w| (w, reach_depth)),
-            depth_per_t: d.dot(&(v.camera.pose().rotation * nalgebra::Vector3::z())),
-            base,
-            step,
-            r2,
-            qa: (qa > 1e-3 * scale).then(|| (qa, 1.0 / qa)),
+            base: to_abz(base),
+            step: steps.map(to_abz),
+            r2: reach_px * reach_px,
         }
     }
 
-    /// Walks slice `s` (along this ray's dominant axis): tests every
-    /// candidate cell exactly and writes the hits to `sink`.
+    /// The cone's quadratic form and its bilinear form.
     #[inline]
-    fn slice(&self, grid: &Grid, v: &PreparedView, k_min: usize, s: usize, sink: &mut Sink) {
-        let [axis_a, axis_b, axis_c] = self.axis;
-        if axis_a == 2 && s < k_min {
-            return; // below the table
+    fn q(&self, a: &[f64; 3]) -> f64 {
+        a[0] * a[0] + a[1] * a[1] - self.r2 * a[2] * a[2]
+    }
+
+    #[inline]
+    fn b(&self, a: &[f64; 3], b: &[f64; 3]) -> f64 {
+        a[0] * b[0] + a[1] * b[1] - self.r2 * a[2] * b[2]
+    }
+
+    /// The leading coefficient along `axis` and its inverse, if the axis
+    /// points far enough outside the cone for the roots to be well
+    /// conditioned.
+    fn along(&self, axis: usize) -> Option<(f64, f64)> {
+        let e = &self.step[axis];
+        let qa = self.q(e);
+        let scale = e[0] * e[0] + e[1] * e[1] + self.r2 * e[2] * e[2];
+        (qa > 1e-3 * scale).then(|| (qa, 1.0 / qa))
+    }
+}
+
+/// The spans of ray `r` of view `v` (global ray id `id`), if its cone can be
+/// cut into lines along x: lines are enumerated over the outer axis (y or
+/// z, whichever the ray moves along faster) and, at each outer index, over
+/// an inner range from the cone's angular width. A cell centre q in the
+/// cone is q = o + s w with |w| = 1 and |w - d| <= alpha, where alpha = 3
+/// sigma / f_min bounds the cone's half-angle (a pinhole maps angles to at
+/// least f_min pixels per radian); so at outer coordinate q_o, s lies within
+/// (q_o - o_o) / (d_o +- alpha), and q_i - o_i = s w_i within the products
+/// of those ends with d_i +- alpha. Returns false (no spans pushed) for a
+/// ray too close to the x axis, whose lines along x would run inside it.
+#[allow(clippy::too_many_arguments)]
+fn line_spans(
+    grid: &Grid,
+    v: &PreparedView,
+    r: usize,
+    id: u32,
+    cone: &Cone,
+    k_min: usize,
+    alpha: f64,
+    out: &mut Vec<Span>,
+) -> bool {
+    let c = &v.rays[r].candidate;
+    let ray = v.camera.ray(c.u, c.v);
+    let (o, d) = (ray.origin, ray.direction.into_inner());
+    let (outer, inner) = if d.y.abs() >= d.z.abs() {
+        (1, 2)
+    } else {
+        (2, 1)
+    };
+    let big = d[outer].abs();
+    let Some((qa, inv_qa)) = cone.along(0) else {
+        return false;
+    };
+    if big <= 3.0 * alpha {
+        return false;
+    }
+    let dims = grid.dims();
+    let (nx, n_in) = (dims[0], dims[inner]);
+    // The range of s within which cone points have x within the grid's
+    // cell centres (padded by a cell), when d_x keeps its sign over the cone.
+    let (s_lo, s_hi) = if d.x.abs() > alpha {
+        let (x1, x2) = (
+            grid.coordinate(0, 0) - grid.cell_size() - o.x,
+            grid.coordinate(0, nx - 1) + grid.cell_size() - o.x,
+        );
+        let (w1, w2) = (d.x - alpha, d.x + alpha);
+        let corners = [x1 / w1, x1 / w2, x2 / w1, x2 / w2];
+        let lo = corners.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+        let hi = corners.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+        (lo.max(0.0), hi)
+    } else {
+        (0.0, f64::INFINITY)
+    };
+    let sign = d[outer].signum();
+    let (wi1, wi2) = (d[inner] - alpha, d[inner] + alpha);
+    let (cell, min) = (grid.cell_size(), grid.min());
+    let stereo = c.depth.is_some();
+    let e = cone.step[0];
+    let first_outer = if outer == 2 { k_min } else { 0 };
+    for io in first_outer..dims[outer] {
+        let w = sign * (grid.coordinate(outer, io) - o[outer]);
+        if w <= 0.0 {
+            continue; // behind the camera
         }
-        let dims = grid.dims();
-        let (min, cell) = (grid.min(), grid.cell_size());
-        let xa = grid.coordinate(axis_a, s);
-        let t = (xa - self.o[axis_a]) / self.d[axis_a];
+        let sa = (w / (big + alpha)).max(s_lo);
+        let sb = (w / (big - alpha)).min(s_hi);
+        if sa > sb {
+            continue;
+        }
+        let ends = [sa * wi1, sa * wi2, sb * wi1, sb * wi2];
+        let off_lo = ends.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+        let off_hi = ends.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+        let to_index = |x: f64| (x - min[inner]) / cell - 0.5;
+        let lo_i = ceil_f(to_index(o[inner] + off_lo).max(-1.0) - 1e-6).max(0.0);
+        let hi_i = floor_f(to_index(o[inner] + off_hi).min(n_in as f64) + 1e-6);
+        let hi_i = hi_i.min(n_in as f64 - 1.0);
+        if lo_i > hi_i {
+            continue;
+        }
+        let mut lo_i = lo_i as usize;
+        if inner == 2 {
+            lo_i = lo_i.max(k_min);
+        }
+        let at_outer =
+            std::array::from_fn::<f64, 3, _>(|m| cone.base[m] + io as f64 * cone.step[outer][m]);
+        for ii in lo_i..=hi_i as usize {
+            let row: [f64; 3] =
+                std::array::from_fn(|m| at_outer[m] + ii as f64 * cone.step[inner][m]);
+            let half_qb = cone.b(&row, &e);
+            let hw2 = (half_qb * half_qb - qa * cone.q(&row)) * inv_qa * inv_qa;
+            if hw2 < -(EDGE * EDGE) {
+                continue;
+            }
+            let hw = hw2.max(0.0).sqrt();
+            let mid = -half_qb * inv_qa;
+            let (lo_f, hi_f) = (mid - hw, mid + hw);
+            let lo = ceil_f((lo_f - EDGE).max(-1.0)).max(0.0);
+            let hi = floor_f((hi_f + EDGE).min(nx as f64)).min(nx as f64 - 1.0);
+            if lo > hi {
+                continue;
+            }
+            let (lo, hi) = (lo as usize, hi as usize);
+            let (j, k) = if outer == 1 { (io, ii) } else { (ii, io) };
+            let line = (j + dims[1] * k) as u32;
+            let depth = |i: usize| row[2] + i as f64 * e[2];
+            if stereo || depth(lo).min(depth(hi)) <= 1e-6 {
+                // Depth limits (or cells next to the camera plane): every cell.
+                push_hits(v, r, id, line, [lo, j, k], hi, out);
+                continue;
+            }
+            // Cells further than EDGE inside both ends are in the cone.
+            let (mut lo, mut hi) = (lo as i64, hi as i64);
+            while lo <= hi && (lo as f64) < lo_f + EDGE && !hits(v, r, [lo as usize, j, k]) {
+                lo += 1;
+            }
+            while hi >= lo && (hi as f64) > hi_f - EDGE && !hits(v, r, [hi as usize, j, k]) {
+                hi -= 1;
+            }
+            if lo <= hi {
+                out.push(Span {
+                    line,
+                    lo: lo as u32,
+                    hi: hi as u32,
+                    ray: id,
+                });
+            }
+        }
+    }
+    true
+}
+
+/// Tests the cells from `first` to x index `hi` of one line one by one and
+/// pushes the runs of hits.
+fn push_hits(
+    v: &PreparedView,
+    r: usize,
+    id: u32,
+    line: u32,
+    first: [usize; 3],
+    hi: usize,
+    out: &mut Vec<Span>,
+) {
+    let [lo, j, k] = first;
+    let mut run: Option<usize> = None;
+    for i in lo..=hi {
+        match (hits(v, r, [i, j, k]), run) {
+            (true, None) => run = Some(i),
+            (false, Some(start)) => {
+                out.push(Span {
+                    line,
+                    lo: start as u32,
+                    hi: i as u32 - 1,
+                    ray: id,
+                });
+                run = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(start) = run {
+        out.push(Span {
+            line,
+            lo: start as u32,
+            hi: hi as u32,
+            ray: id,
+        });
+    }
+}
+
+/// The spans of a ray too close to the x axis for [`line_spans`]: a walk
+/// slice by slice along the ray's dominant axis, testing every cell whose
+/// centre may lie within the cone. In the slice where the ray is at
+/// p = o + t d, such a cell centre q satisfies |q - p| |d_a| <= |q - o|
+/// sin(theta) <= (t + |q - p|) alpha, so its rows lie within
+/// alpha t / (|d_a| - alpha) of p; along each row the quadratic's roots,
+/// widened by [`EDGE`], bound the cells to test.
+#[allow(clippy::too_many_arguments)]
+fn walk_spans(
+    grid: &Grid,
+    v: &PreparedView,
+    r: usize,
+    id: u32,
+    cone: &Cone,
+    k_min: usize,
+    alpha: f64,
+    out: &mut Vec<Span>,
+) {
+    let c = &v.rays[r].candidate;
+    let ray = v.camera.ray(c.u, c.v);
+    let (o, d) = (ray.origin, ray.direction.into_inner());
+    let a = (0..3)
+        .max_by(|&i, &j| d[i].abs().total_cmp(&d[j].abs()))
+        .expect("three axes");
+    let (row, b) = match a {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
+    };
+    let qa = cone.along(row);
+    let denom = d[a].abs() - alpha;
+    let dims = grid.dims();
+    let (min, cell) = (grid.min(), grid.cell_size());
+    let n_c = dims[row];
+    for s in 0..dims[a] {
+        if a == 2 && s < k_min {
+            continue; // below the table
+        }
+        let t = (grid.coordinate(a, s) - o[a]) / d[a];
         if t <= 0.0 {
-            return; // behind the camera: no cell there projects near the ray
+            continue; // behind the camera
         }
-        let p = self.o + self.d * t;
-        let radius = if self.denom > 0.0 {
-            self.alpha * t / self.denom + 1e-9
+        let p = o + d * t;
+        let radius = if denom > 0.0 {
+            alpha * t / denom + 1e-9
         } else {
             f64::INFINITY
         };
-        if let Some((w, reach)) = self.depth {
-            let zp = t * self.depth_per_t;
-            if zp + radius < w - reach || zp - radius > w + reach {
-                return;
-            }
-        }
         // Clamped first: an infinite radius must not reach the integer casts.
-        let lo_b = ((p[axis_b] - radius - min[axis_b]) / cell - 0.5).max(-1.0);
-        let hi_b = ((p[axis_b] + radius - min[axis_b]) / cell - 0.5).min(dims[axis_b] as f64);
-        let mut first = ceil_f(lo_b).max(0.0) as usize;
-        let last = floor_f(hi_b).min(dims[axis_b] as f64 - 1.0);
-        if last < 0.0 {
-            return;
+        let lo_b = ((p[b] - radius - min[b]) / cell - 0.5).max(-1.0);
+        let hi_b = ((p[b] + radius - min[b]) / cell - 0.5).min(dims[b] as f64);
+        let first = ceil_f(lo_b).max(0.0);
+        let last = floor_f(hi_b).min(dims[b] as f64 - 1.0);
+        if first > last {
+            continue;
         }
-        let last = last as usize;
-        if axis_b == 2 {
+        let mut first = first as usize;
+        if b == 2 {
             first = first.max(k_min);
         }
-        let n_c = dims[axis_c];
-        let sf = s as f64;
-        let at_slice = [
-            self.base[0] + sf * self.step[axis_a][0],
-            self.base[1] + sf * self.step[axis_a][1],
-            self.base[2] + sf * self.step[axis_a][2],
-        ];
-        let (gb, gc) = (self.step[axis_b], self.step[axis_c]);
-        let terms = v.axis_terms();
-        let strides = grid.strides();
-        let r = &v.rays[self.ray];
-        let mono = r.candidate.depth.is_none();
-        for ib in first..=last {
-            let (lo, hi) = match self.qa {
+        for ib in first..=last as usize {
+            let mut ijk = [0usize; 3];
+            ijk[a] = s;
+            ijk[b] = ib;
+            let (lo, hi) = match qa {
                 Some((qa, inv_qa)) => {
-                    let bf = ib as f64;
-                    let ra = at_slice[0] + bf * gb[0];
-                    let rb = at_slice[1] + bf * gb[1];
-                    let rz = at_slice[2] + bf * gb[2];
-                    let half_qb = ra * gc[0] + rb * gc[1] - self.r2 * rz * gc[2];
-                    let qc = ra * ra + rb * rb - self.r2 * rz * rz;
-                    let disc = half_qb * half_qb - qa * qc;
-                    let hw2 = disc * inv_qa * inv_qa;
-                    if hw2 < -(ROW_MARGIN * ROW_MARGIN) {
+                    let at: [f64; 3] = std::array::from_fn(|m| {
+                        cone.base[m] + s as f64 * cone.step[a][m] + ib as f64 * cone.step[b][m]
+                    });
+                    let half_qb = cone.b(&at, &cone.step[row]);
+                    let hw2 = (half_qb * half_qb - qa * cone.q(&at)) * inv_qa * inv_qa;
+                    if hw2 < -(EDGE * EDGE) {
                         continue;
                     }
-                    let hw = hw2.max(0.0).sqrt() + ROW_MARGIN;
+                    let hw = hw2.max(0.0).sqrt() + EDGE;
                     let mid = -half_qb * inv_qa;
                     let lo = ceil_f((mid - hw).max(-1.0)).max(0.0);
                     let hi = floor_f((mid + hw).min(n_c as f64)).min(n_c as f64 - 1.0);
@@ -311,65 +379,33 @@ impl RayWalk {
                 }
                 None => (0, n_c - 1),
             };
-            let mut ijk = [0usize; 3];
-            ijk[axis_a] = s;
-            ijk[axis_b] = ib;
-            ijk[axis_c] = lo;
-            let j0 = grid.index(ijk);
-            if axis_c == 0 {
-                // A row along x: the y and z shares are fixed.
-                let (y, z) = (&terms[1][ijk[1]], &terms[2][ijk[2]]);
-                let yz = [y[0] + z[0], y[1] + z[1], y[2] + z[2]];
-                for (n, x) in terms[0][lo..=hi].iter().enumerate() {
-                    let Some((u, pv, depth)) = project_h(x, &yz) else {
-                        continue;
-                    };
-                    visit(v, r, mono, j0 + n, u, pv, depth, sink);
-                }
-            } else {
-                // A row along y (rows never run along z).
-                let (x, z) = (&terms[0][ijk[0]], &terms[2][ijk[2]]);
-                let stride = strides[1];
-                for (n, y) in terms[1][lo..=hi].iter().enumerate() {
-                    let yz = [y[0] + z[0], y[1] + z[1], y[2] + z[2]];
-                    let Some((u, pv, depth)) = project_h(x, &yz) else {
-                        continue;
-                    };
-                    visit(v, r, mono, j0 + n * stride, u, pv, depth, sink);
+            for ic in lo..=hi {
+                ijk[row] = ic;
+                if hits(v, r, ijk) {
+                    let line = (ijk[1] + dims[1] * ijk[2]) as u32;
+                    match out.last_mut() {
+                        Some(last)
+                            if last.ray == id
+                                && last.line == line
+                                && last.hi + 1 == ijk[0] as u32 =>
+                        {
+                            last.hi += 1;
+                        }
+                        _ => out.push(Span {
+                            line,
+                            lo: ijk[0] as u32,
+                            hi: ijk[0] as u32,
+                            ray: id,
+                        }),
+                    }
                 }
             }
         }
     }
 }
 
-/// One (cell, ray) test and, on a hit, the write.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn visit(
-    v: &PreparedView,
-    r: &Ray,
-    mono: bool,
-    j: usize,
-    u: f64,
-    pv: f64,
-    depth: f64,
-    sink: &mut Sink,
-) {
-    if mono {
-        if let Some(s) = v.gauss(r, u, pv) {
-            sink.mono(j, s);
-        }
-    } else {
-        match v.spread(r, u, pv, depth) {
-            Spread::None => {}
-            Spread::Mono(s) => sink.mono(j, s),
-            Spread::Stereo(s) => sink.stereo(j, s),
-        }
-    }
-}
-
 /// floor and ceil without libm calls (the baseline x86-64 target has no
-/// rounding instruction, and these run for every row of every slice).
+/// rounding instruction, and these run for every line).
 #[inline]
 fn floor_f(x: f64) -> f64 {
     let i = x as i64 as f64;
@@ -390,22 +426,51 @@ fn ceil_f(x: f64) -> f64 {
     }
 }
 
-/// An upper bound on a view's term from its field, by table: the term rises
-/// with ln P, so the table holds it at bin edges of ln P, read at the upper edge.
-struct TermBound {
+/// Bins of ln P, shared by all views: code c >= 1 stands for ln P in
+/// (lo + (c - 2) step, lo + (c - 1) step] (code 1 for everything at or below
+/// lo). Every hit has ln P > ln(threshold) - 4.5 (3 sigma of Eq. 1) > lo.
+#[derive(Clone, Copy)]
+struct Bins {
     lo: f64,
     step: f64,
-    table: Vec<f64>,
-    background: f64,
+    inv_step: f64,
 }
 
 const BOUND_BINS: usize = 512;
 
-impl TermBound {
-    fn new(v: &PreparedView, cfg: &LocatorConfig, k_floor: f64) -> Self {
-        // Reached cells have ln P > ln(threshold) - 4.5 (3 sigma of Eq. 1).
+impl Bins {
+    fn new(cfg: &LocatorConfig) -> Self {
         let lo = cfg.threshold.max(1e-300).ln() - 4.5 - 1.0;
         let step = -lo / BOUND_BINS as f64;
+        Self {
+            lo,
+            step,
+            inv_step: 1.0 / step,
+        }
+    }
+
+    #[inline]
+    fn code(&self, ln_p: f64) -> usize {
+        let x = ((ln_p - self.lo) * self.inv_step).clamp(0.0, BOUND_BINS as f64);
+        1 + ceil_f(x) as usize
+    }
+
+    /// The upper end of the ln P of code `c >= 1`.
+    fn edge(&self, c: usize) -> f64 {
+        self.lo + self.step * (c - 1) as f64
+    }
+}
+
+/// Upper bounds on a view's term, by table: the term rises with ln P, so
+/// entry c >= 1 holds it at the upper end of code c's ln P (with a hair of
+/// slack for the rounding of the ends), and entry 0, for a view with no
+/// monocular candidate reaching the cell, is the background term itself.
+struct TermBound {
+    table: Vec<f64>,
+}
+
+impl TermBound {
+    fn new(v: &PreparedView, bins: &Bins, k_floor: f64) -> Self {
         let at = |ln_p: f64| {
             v.term(
                 &Field {
@@ -415,50 +480,46 @@ impl TermBound {
                 k_floor,
             )
         };
-        Self {
-            lo,
-            step,
-            table: (0..=BOUND_BINS).map(|i| at(lo + step * i as f64)).collect(),
-            background: at(f64::NEG_INFINITY),
-        }
-    }
-
-    /// The table bin read for a finite ln P (monotone in ln P).
-    #[inline]
-    fn bin(&self, ln_mono: f64) -> f64 {
-        ceil_f(((ln_mono - self.lo) / self.step).min(BOUND_BINS as f64))
+        let background = at(f64::NEG_INFINITY);
+        let table = std::iter::once(background)
+            .chain((1..=BOUND_BINS + 1).map(|c| {
+                // ln P <= 0, so the last code is exact at P = 1.
+                let t = at(bins.edge(c)).max(background);
+                t + 1e-9 * (1.0 + t.abs())
+            }))
+            .collect();
+        Self { table }
     }
 
     #[inline]
-    fn bound(&self, f: &Field) -> f64 {
-        let mono = if f.ln_mono == f64::NEG_INFINITY {
-            self.background
+    fn background(&self) -> f64 {
+        self.table[0]
+    }
+
+    /// At least the view's term where its best monocular and stereo ln P
+    /// are `mono` and `stereo` (NEG_INFINITY for none).
+    #[inline]
+    fn bound(&self, bins: &Bins, mono: f64, stereo: f64) -> f64 {
+        let c = if mono > f64::NEG_INFINITY {
+            bins.code(mono)
         } else {
-            let i = self.bin(f.ln_mono);
-            if i < 0.0 {
-                self.background.max(self.table[0])
-            } else {
-                // ln P <= 0, so the last bin is exact at P = 1.
-                self.table[(i as usize).min(BOUND_BINS)]
-            }
+            0
         };
-        mono.max(f.ln_stereo)
+        self.table[c].max(stereo)
     }
 
-    /// The largest [`Self::bound`] of any field whose ln P values are at most
-    /// `mono` and `stereo` (the table need not be monotone to the last bit).
-    fn most(&self, mono: f64, stereo: f64) -> f64 {
-        let mut m = self.background;
-        if mono > f64::NEG_INFINITY {
-            let i = self.bin(mono);
-            let upto = if i < 0.0 {
-                0
-            } else {
-                (i as usize).min(BOUND_BINS)
-            };
-            m = self.table[..=upto].iter().fold(m, |a, &b| a.max(b));
-        }
-        m.max(stereo)
+    /// The largest bound of a cell whose monocular ln P is at most `mono`
+    /// (the table need not rise to the last bit).
+    fn most(&self, bins: &Bins, mono: f64, stereo: f64) -> f64 {
+        let upto = if mono > f64::NEG_INFINITY {
+            bins.code(mono)
+        } else {
+            0
+        };
+        self.table[..=upto]
+            .iter()
+            .fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+            .max(stereo)
     }
 }
 
@@ -505,6 +566,117 @@ impl Best {
     }
 }
 
+/// Sweeps the lines' spans, handing `emit` the cells at least two views
+/// reach with their bounds or, given `single`, instead the cells one view
+/// reaches where `single[view]`. Returns how many cells some view reaches.
+#[allow(clippy::too_many_arguments)]
+fn sweep(
+    grid: &Grid,
+    views: &[PreparedView],
+    rays: &[RayId],
+    bins: &Bins,
+    bounds: &[TermBound],
+    scratch: &mut Scratch,
+    single: Option<&[bool]>,
+    mut emit: impl FnMut(u32, f64),
+) -> usize {
+    let dims = grid.dims();
+    let n_views = views.len();
+    let any_stereo = views
+        .iter()
+        .any(|v| v.rays.iter().any(|r| r.candidate.depth.is_some()));
+    // Whether a reached cell (m != 0) is one to bound.
+    let selected = |m: u32| match single {
+        None => m & (m - 1) != 0,
+        Some(wanted) => m & (m - 1) == 0 && wanted[m.trailing_zeros() as usize],
+    };
+    let mut reached = 0usize;
+    let Scratch {
+        sorted,
+        line_start,
+        mask,
+        best,
+        ..
+    } = scratch;
+    mask.clear();
+    mask.resize(dims[0], 0);
+    // Per x index and view: the best monocular and stereo ln P.
+    best.clear();
+    best.resize(2 * dims[0] * n_views, f64::NEG_INFINITY);
+    let (best_mono, best_stereo) = best.split_at_mut(dims[0] * n_views);
+    for line in 0..line_start.len() - 1 {
+        let spans = &sorted[line_start[line] as usize..line_start[line + 1] as usize];
+        if spans.is_empty() {
+            continue;
+        }
+        let (mut lo, mut hi) = (usize::MAX, 0);
+        for s in spans {
+            let bit = 1u32 << rays[s.ray as usize].view;
+            for m in &mut mask[s.lo as usize..=s.hi as usize] {
+                *m |= bit;
+            }
+            lo = lo.min(s.lo as usize);
+            hi = hi.max(s.hi as usize);
+        }
+        // Branch-free over the line: how many cells are reached, and
+        // whether any is selected (almost always: several views meet).
+        let cells = &mut mask[lo..=hi];
+        reached += cells.iter().map(|&m| (m != 0) as usize).sum::<usize>();
+        let any = match single {
+            None => cells.iter().fold(0, |a, &m| a | (m & m.wrapping_sub(1))) != 0,
+            Some(_) => cells.iter().any(|&m| m != 0 && selected(m)),
+        };
+        if !any {
+            cells.fill(0);
+            continue;
+        }
+        let (j, k) = (line % dims[1], line / dims[1]);
+        // The views' best ln P at the selected cells, span by span.
+        for s in spans {
+            let id = rays[s.ray as usize];
+            let v = &views[id.view];
+            let r = &v.rays[id.ray];
+            let t = v.axis_terms();
+            let (y, z) = (&t[1][j], &t[2][k]);
+            let yz = [y[0] + z[0], y[1] + z[1], y[2] + z[2]];
+            for i in s.lo as usize..=s.hi as usize {
+                let m = mask[i];
+                if m == 0 || !selected(m) {
+                    continue;
+                }
+                let Some((u, pv, depth)) = project_h(&t[0][i], &yz) else {
+                    continue;
+                };
+                let at = i * n_views + id.view;
+                match v.spread(r, u, pv, depth) {
+                    Spread::None => {}
+                    Spread::Mono(x) => best_mono[at] = best_mono[at].max(x),
+                    Spread::Stereo(x) => best_stereo[at] = best_stereo[at].max(x),
+                }
+            }
+        }
+        for (i, m) in mask.iter_mut().enumerate().take(hi + 1).skip(lo) {
+            let views_here = std::mem::take(m);
+            if views_here == 0 || !selected(views_here) {
+                continue;
+            }
+            let at = i * n_views;
+            let mono = &mut best_mono[at..at + n_views];
+            let stereo = &mut best_stereo[at..at + n_views];
+            let mut bound = 0.0;
+            for (view, b) in bounds.iter().enumerate() {
+                bound += b.bound(bins, mono[view], stereo[view]);
+            }
+            mono.fill(f64::NEG_INFINITY);
+            if any_stereo {
+                stereo.fill(f64::NEG_INFINITY);
+            }
+            emit((i + line * dims[0]) as u32, bound);
+        }
+    }
+    reached
+}
+
 /// The counting algorithm: hypotheses, cells rejected by the
 /// correspondence check, and how many cells some ray reaches.
 pub(crate) fn locate(
@@ -514,91 +686,124 @@ pub(crate) fn locate(
     scratch: &mut Scratch,
     images: Option<&[GrayView<'_>]>,
 ) -> (Vec<Hypothesis>, usize, usize) {
-    scratch.begin(views);
     let min_z = cfg.table_z.unwrap_or(f64::NEG_INFINITY);
+    let dims = grid.dims();
     // Cells with z index below k_min lie below the table.
-    let k_min = (0..grid.dims()[2])
+    let k_min = (0..dims[2])
         .take_while(|&k| grid.coordinate(2, k) < min_z)
         .count();
-    let mut reached = 0usize;
-    for (i, v) in views.iter().enumerate() {
-        let mut sink = Sink {
-            mono: &mut scratch.mono[i],
-            stereo: &mut scratch.stereo[i],
-            masks: &mut scratch.views,
-            touched: &mut scratch.touched[i],
-            shared: &mut scratch.shared,
-            bit: 1 << i,
-            reached: 0,
-        };
-        let walks: Vec<RayWalk> = (0..v.rays.len()).map(|r| RayWalk::new(v, r)).collect();
-        // Slice by slice across all rays sharing a dominant axis, so that the
-        // cells being written stay in cache.
-        for axis in 0..3 {
-            let group: Vec<&RayWalk> = walks.iter().filter(|w| w.axis[0] == axis).collect();
-            if group.is_empty() {
-                continue;
-            }
-            for s in 0..grid.dims()[axis] {
-                for w in &group {
-                    w.slice(grid, v, k_min, s, &mut sink);
-                }
-            }
+
+    // Every ray's spans, then sorted by line (a counting sort).
+    let rays: Vec<RayId> = views
+        .iter()
+        .enumerate()
+        .flat_map(|(view, v)| (0..v.rays.len()).map(move |ray| RayId { view, ray }))
+        .collect();
+    scratch.spans.clear();
+    for (id, &RayId { view, ray }) in rays.iter().enumerate() {
+        let v = &views[view];
+        let k = v.camera.intrinsics();
+        let alpha = v.reach().0 / k.fx.min(k.fy);
+        let cone = Cone::new(v, ray);
+        let id = id as u32;
+        if !line_spans(grid, v, ray, id, &cone, k_min, alpha, &mut scratch.spans) {
+            walk_spans(grid, v, ray, id, &cone, k_min, alpha, &mut scratch.spans);
         }
-        reached += sink.reached;
+    }
+    let lines = dims[1] * dims[2];
+    scratch.line_start.clear();
+    scratch.line_start.resize(lines + 1, 0);
+    for s in &scratch.spans {
+        scratch.line_start[s.line as usize + 1] += 1;
+    }
+    for l in 0..lines {
+        scratch.line_start[l + 1] += scratch.line_start[l];
+    }
+    scratch.sorted.clear();
+    scratch.sorted.resize(scratch.spans.len(), Span::default());
+    {
+        let mut next = scratch.line_start.clone();
+        for s in &scratch.spans {
+            let at = &mut next[s.line as usize];
+            scratch.sorted[*at as usize] = *s;
+            *at += 1;
+        }
     }
 
-    // Upper bounds. A cell several views reach is bounded by the sum of
-    // their bounds; a cell one view reaches, by that view's bound plus every
-    // other view's background, and these are looked at only when some could
-    // enter the best m: most lie far below the cells where views meet.
-    let k_floor = *grid.dims().iter().min().expect("three axes") as f64;
+    // Upper bounds on Eq. 9, summed in view order like the exact sum (so
+    // each is at least its cell's exact sum): first of the cells several
+    // views reach; then of the cells one view reaches, but only for views
+    // whose best such bound could still enter the best m (most lie far below
+    // the cells where views meet).
+    let bins = Bins::new(cfg);
+    let k_floor = *dims.iter().min().expect("three axes") as f64;
     let bounds: Vec<TermBound> = views
         .iter()
-        .map(|v| TermBound::new(v, cfg, k_floor))
+        .map(|v| TermBound::new(v, &bins, k_floor))
         .collect();
-    let all_background: f64 = bounds.iter().map(|b| b.background).sum();
-    let single_most: Vec<f64> = views
-        .iter()
-        .zip(&bounds)
-        .map(|(v, b)| {
+    let mut shared = std::mem::take(&mut scratch.shared);
+    shared.clear();
+    let reached = sweep(
+        grid,
+        views,
+        &rays,
+        &bins,
+        &bounds,
+        scratch,
+        None,
+        |cell, bound| shared.push((bound, cell)),
+    );
+    let single_most: Vec<f64> = (0..views.len())
+        .map(|i| {
             let top = |stereo: bool| {
-                v.rays
+                views[i]
+                    .rays
                     .iter()
                     .filter(|r| r.candidate.depth.is_some() == stereo)
                     .map(|r| r.ln_p)
                     .fold(f64::NEG_INFINITY, f64::max)
             };
-            all_background - b.background + b.most(top(false), top(true))
+            let most = bounds[i].most(&bins, top(false), top(true));
+            let mut sum = 0.0;
+            for (k, b) in bounds.iter().enumerate() {
+                sum += if k == i { most } else { b.background() };
+            }
+            sum
         })
         .collect();
     let mut m = 64 * cfg.top_k;
-    loop {
+    let result = loop {
         let mut best = Best::new(m);
-        for &j in &scratch.shared {
-            let sum = (0..views.len())
-                .map(|k| bounds[k].bound(&scratch.field(k, j as usize)))
-                .sum::<f64>();
-            best.offer(sum, j);
+        for &(bound, cell) in &shared {
+            best.offer(bound, cell);
         }
-        for (i, touched) in scratch.touched.iter().enumerate().take(views.len()) {
-            if best.excludes(single_most[i]) {
-                best.outside = best.outside.max(single_most[i]);
-                continue;
-            }
-            let background = all_background - bounds[i].background;
-            for &j in touched {
-                if scratch.views[j as usize] == 1 << i {
-                    let f = scratch.field(i, j as usize);
-                    best.offer(background + bounds[i].bound(&f), j);
+        let wanted: Vec<bool> = single_most
+            .iter()
+            .map(|&most| {
+                let skip = best.excludes(most);
+                if skip {
+                    best.outside = best.outside.max(most);
                 }
-            }
+                !skip
+            })
+            .collect();
+        if wanted.iter().any(|&w| w) {
+            sweep(
+                grid,
+                views,
+                &rays,
+                &bins,
+                &bounds,
+                scratch,
+                Some(&wanted),
+                |cell, bound| best.offer(bound, cell),
+            );
         }
         let best_outside = best.outside;
         let mut cells: Vec<ScoredCell> = best
             .heap
             .into_iter()
-            .map(|std::cmp::Reverse(Ranked(_, j))| exact(views, scratch, j as usize))
+            .map(|std::cmp::Reverse(Ranked(_, j))| exact(grid, views, j as usize))
             .collect();
         let (hypotheses, rejected) = select(cfg, grid, views, &mut cells, images);
         let complete = best_outside == f64::NEG_INFINITY;
@@ -607,10 +812,12 @@ pub(crate) fn locate(
                 .last()
                 .is_some_and(|h| h.log_likelihood > best_outside);
         if complete || settled {
-            return (hypotheses, rejected, reached);
+            break (hypotheses, rejected, reached);
         }
         m *= 8;
-    }
+    };
+    scratch.shared = shared;
+    result
 }
 
 /// A cell ranked by its bound, ties by index (the order `select` uses).
@@ -631,15 +838,149 @@ impl Ord for Ranked {
     }
 }
 
-/// Eq. 9 for one cell, summed in view order exactly as the reference does.
-fn exact(views: &[PreparedView], scratch: &Scratch, j: usize) -> ScoredCell {
+/// Eq. 9 for one cell exactly as the reference computes it: each view's
+/// field from all its candidates, summed in view order.
+fn exact(grid: &Grid, views: &[PreparedView], j: usize) -> ScoredCell {
+    let ijk = grid.ijk(j);
     let mut sum = 0.0;
+    let mut mask = 0u32;
     for (i, v) in views.iter().enumerate() {
-        sum += v.term(&scratch.field(i, j), v.cells_on_ray());
+        let f = v.field_cell(ijk);
+        if f.reached {
+            mask |= 1 << i;
+        }
+        sum += v.term(&f, v.cells_on_ray());
     }
     ScoredCell {
         cell: j,
         log_likelihood: sum,
-        views: scratch.views[j],
+        views: mask,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The walk against the reference cell by cell: the same cells reached,
+    //! by the same views, on problems chosen to stress the walk's edges.
+
+    use super::*;
+    use crate::{prepare, reference, Candidate, GridSpec, View};
+    use camera::{Intrinsics, PinholeCamera};
+    use nalgebra::{Point3, Vector3};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn problem(rng: &mut ChaCha8Rng, cfg: &LocatorConfig, n: usize, rays: usize) -> Vec<View> {
+        let (lo, hi) = (Point3::from(cfg.grid.min), Point3::from(cfg.grid.max));
+        let target = nalgebra::center(&lo, &hi);
+        (0..n)
+            .map(|i| {
+                // Outside the grid: above it, beside it, or along an axis.
+                let eye = match rng.gen_range(0..4) {
+                    0 => Point3::new(target.x, target.y, hi.z + rng.gen_range(0.1..0.6)),
+                    1 => Point3::new(lo.x - rng.gen_range(0.1..0.6), target.y, target.z),
+                    _ => Point3::new(
+                        lo.x - rng.gen_range(0.05..0.5),
+                        target.y + rng.gen_range(-0.8..0.8),
+                        hi.z + rng.gen_range(0.0..0.5),
+                    ),
+                };
+                let look = target
+                    + Vector3::new(
+                        rng.gen_range(-0.1..0.1),
+                        rng.gen_range(-0.1..0.1),
+                        rng.gen_range(-0.1..0.1),
+                    );
+                let up = if (look - eye).normalize().z.abs() > 0.99 {
+                    Vector3::x()
+                } else {
+                    Vector3::z()
+                };
+                let fov = rng.gen_range(30.0f64..90.0).to_radians();
+                let camera =
+                    PinholeCamera::look_at(Intrinsics::from_fov(320, 240, fov), eye, look, up)
+                        .unwrap();
+                let candidates = (0..rays)
+                    .map(|_| Candidate {
+                        u: rng.gen_range(-20.0..340.0),
+                        v: rng.gen_range(-20.0..260.0),
+                        probability: rng.gen_range(0.05..1.0),
+                        wrist_angle: 0.0,
+                        depth: if rng.gen_bool(0.1) {
+                            Some(rng.gen_range(0.2..1.5))
+                        } else {
+                            None
+                        },
+                    })
+                    .collect();
+                View {
+                    name: format!("v{i}"),
+                    camera,
+                    candidates,
+                    background: 0.02,
+                }
+            })
+            .collect()
+    }
+
+    fn check(cfg: &LocatorConfig, views: &[View], what: &str) {
+        let grid = Grid::new(&cfg.grid).unwrap();
+        let prepared = prepare(cfg, &grid, views).unwrap();
+        let mut scratch = Scratch::new(grid.len());
+        // Twice, so that the second call runs on used memory.
+        for _ in 0..2 {
+            let (fast, _, reached) = locate(cfg, &grid, &prepared, &mut scratch, None);
+            let rays: Vec<usize> = prepared
+                .iter()
+                .enumerate()
+                .flat_map(|(i, v)| std::iter::repeat_n(i, v.rays.len()))
+                .collect();
+            let mut walked = std::collections::HashMap::<usize, u32>::new();
+            for s in &scratch.sorted {
+                for i in s.lo..=s.hi {
+                    let cell = i as usize + grid.dims()[0] * s.line as usize;
+                    *walked.entry(cell).or_default() |= 1 << rays[s.ray as usize];
+                }
+            }
+            let mut all = reference::score_all(cfg, &grid, &prepared);
+            assert_eq!(reached, all.len(), "{what}: cells reached");
+            assert_eq!(walked.len(), all.len(), "{what}: cells in spans");
+            for c in &all {
+                assert_eq!(
+                    walked.get(&c.cell),
+                    Some(&c.views),
+                    "{what}: views reaching cell {}",
+                    c.cell
+                );
+            }
+            let (slow, _) = select(cfg, &grid, &prepared, &mut all, None);
+            assert_eq!(fast, slow, "{what}: hypotheses");
+        }
+    }
+
+    #[test]
+    fn the_walk_reaches_exactly_the_reference_cells() {
+        for seed in 0..40u64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let cell = [0.01, 0.013, 0.02][seed as usize % 3];
+            let cfg = LocatorConfig {
+                grid: GridSpec {
+                    min: [0.2, -0.2, 0.0],
+                    max: [0.6, 0.2, 0.3],
+                    cell,
+                },
+                sigma_px: rng.gen_range(1.0..6.0),
+                table_z: (seed % 4 == 0).then_some(0.05),
+                top_k: rng.gen_range(1..8),
+                ..Default::default()
+            };
+            let n = rng.gen_range(1..5);
+            let rays = rng.gen_range(1..30);
+            let views = problem(&mut rng, &cfg, n, rays);
+            if prepare(&cfg, &Grid::new(&cfg.grid).unwrap(), &views).is_err() {
+                continue;
+            }
+            check(&cfg, &views, &format!("seed {seed}"));
+        }
     }
 }

@@ -115,6 +115,9 @@ pub struct PreparedView {
     /// homogeneous pixel h = K R (p - c) of a cell centre p, so that a cell's
     /// projection is three table reads and six additions ([`Self::project_cell`]).
     axis_terms: [Vec<[f64; 3]>; 3],
+    /// The same shares per cell step along each axis (K R times the cell
+    /// edge): the affine map the tables sample, up to rounding.
+    axis_steps: [[f64; 3]; 3],
     pub rays: Vec<Ray>,
     background: f64,
     k_cells: f64,
@@ -156,11 +159,20 @@ impl PreparedView {
                 })
                 .collect()
         });
+        let axis_steps = std::array::from_fn(|a| {
+            let col = kr.column(a);
+            [
+                col[0] * grid.cell_size(),
+                col[1] * grid.cell_size(),
+                col[2] * grid.cell_size(),
+            ]
+        });
         Self {
             name: view.name.clone(),
             to_camera,
             centre,
             axis_terms,
+            axis_steps,
             camera: view.camera,
             rays,
             background: view.background,
@@ -208,10 +220,20 @@ impl PreparedView {
         project_h(x, &[y[0] + z[0], y[1] + z[1], y[2] + z[2]])
     }
 
-    /// The per-axis tables of [`Self::project_cell`].
+    /// The per-axis tables of [`Self::project_cell`]: cell (i, j, k) projects
+    /// by [`project_h`] from `t[0][i]` and `t[1][j] + t[2][k]`.
     #[inline]
     pub(crate) fn axis_terms(&self) -> &[Vec<[f64; 3]>; 3] {
         &self.axis_terms
+    }
+
+    /// The homogeneous pixel as an affine map of the cell indices: its value
+    /// at cell (0, 0, 0) and its step along each axis (equal to
+    /// [`Self::project_cell`]'s h up to rounding).
+    pub(crate) fn affine_h(&self) -> ([f64; 3], [[f64; 3]; 3]) {
+        let t = &self.axis_terms;
+        let base = std::array::from_fn(|m| t[0][0][m] + t[1][0][m] + t[2][0][m]);
+        (base, self.axis_steps)
     }
 
     /// How ray `r` supports a point at pixel (u, v) and camera depth z, in
