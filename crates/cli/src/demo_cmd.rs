@@ -11,7 +11,10 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use kinematics::Robot;
 use lcm::Lcm;
-use lcmtypes::stair::{arm_status_t, pick_request_t, pick_result_t, sim_ground_truth_t};
+use lcmtypes::stair::{
+    arm_status_t, grasp_hypotheses_t, locate_request_t, pick_request_t, pick_result_t,
+    plan_request_t, plan_result_t, sim_ground_truth_t,
+};
 use nalgebra::{Isometry3, Point3};
 use nodes::executive::{ExecutiveConfig, StackChannels};
 use serde_json::json;
@@ -162,6 +165,124 @@ struct Trial {
     /// How far the object rose from its resting pose, metres.
     rise: Option<f64>,
     duration: f64,
+    stages: Stages,
+}
+
+/// Wall time of each stage of a pick, seconds, as seen on the bus: from the
+/// pick request to the locate request (moving to the viewpoints and taking
+/// the images), to the hypotheses (detection of the last views and the
+/// counting algorithm), the planner's replies (summed over attempts), and
+/// the rest (executing, closing, lifting, the hold, retries).
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Stages {
+    views: Option<f64>,
+    locate: Option<f64>,
+    plan: Option<f64>,
+    execute: Option<f64>,
+}
+
+impl Stages {
+    fn describe(&self) -> String {
+        let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.1} s"));
+        format!(
+            "views {}, detect+locate {}, plan {}, execute+hold {}",
+            f(self.views),
+            f(self.locate),
+            f(self.plan),
+            f(self.execute)
+        )
+    }
+}
+
+/// Watches the stack's request and reply channels to time a pick's stages.
+struct StageWatch {
+    locate: lcm::Subscription<locate_request_t>,
+    hypotheses: lcm::Subscription<grasp_hypotheses_t>,
+    plan_request: lcm::Subscription<plan_request_t>,
+    plan_result: lcm::Subscription<plan_result_t>,
+    start: Instant,
+    request_id: i64,
+    located_at: Option<Instant>,
+    hypotheses_at: Option<Instant>,
+    plan_sent: Option<Instant>,
+    planning: f64,
+}
+
+impl StageWatch {
+    fn new(lcm: &Lcm, channels: &StackChannels) -> Result<Self> {
+        let quote = nodes::executive::regex_quote;
+        Ok(Self {
+            locate: lcm.subscribe(&quote(&channels.locate_request), 8)?,
+            hypotheses: lcm.subscribe(&quote(&channels.hypotheses), 8)?,
+            plan_request: lcm.subscribe(&quote(&channels.plan_request), 8)?,
+            plan_result: lcm.subscribe(&quote(&channels.plan_result), 8)?,
+            start: Instant::now(),
+            request_id: -1,
+            located_at: None,
+            hypotheses_at: None,
+            plan_sent: None,
+            planning: 0.0,
+        })
+    }
+
+    fn begin(&mut self, request_id: i64) {
+        while self.locate.try_recv().is_some() {}
+        while self.hypotheses.try_recv().is_some() {}
+        while self.plan_request.try_recv().is_some() {}
+        while self.plan_result.try_recv().is_some() {}
+        self.start = Instant::now();
+        self.request_id = request_id;
+        self.located_at = None;
+        self.hypotheses_at = None;
+        self.plan_sent = None;
+        self.planning = 0.0;
+    }
+
+    /// Takes note of what arrived (messages are handled by the caller's
+    /// `recv_timeout` on the same LCM instance).
+    fn poll(&mut self) {
+        let id = self.request_id;
+        while let Some(m) = self.locate.try_recv() {
+            if m.is_ok_and(|m| m.message.request_id == id) && self.located_at.is_none() {
+                self.located_at = Some(Instant::now());
+            }
+        }
+        while let Some(m) = self.hypotheses.try_recv() {
+            if m.is_ok_and(|m| m.message.request_id == id) && self.hypotheses_at.is_none() {
+                self.hypotheses_at = Some(Instant::now());
+            }
+        }
+        while let Some(m) = self.plan_request.try_recv() {
+            if m.is_ok_and(|m| m.message.request_id == id) {
+                self.plan_sent = Some(Instant::now());
+            }
+        }
+        while let Some(m) = self.plan_result.try_recv() {
+            if m.is_ok_and(|m| m.message.request_id == id) {
+                if let Some(sent) = self.plan_sent.take() {
+                    self.planning += sent.elapsed().as_secs_f64();
+                }
+            }
+        }
+    }
+
+    fn stages(&self, total: f64) -> Stages {
+        let since = |a: Instant, b: Instant| b.saturating_duration_since(a).as_secs_f64();
+        let views = self.located_at.map(|t| since(self.start, t));
+        let locate = match (self.located_at, self.hypotheses_at) {
+            (Some(a), Some(b)) => Some(since(a, b)),
+            _ => None,
+        };
+        let plan = (self.planning > 0.0).then_some(self.planning);
+        let execute =
+            plan.map(|p| (total - views.unwrap_or(0.0) - locate.unwrap_or(0.0) - p).max(0.0));
+        Stages {
+            views,
+            locate,
+            plan,
+            execute,
+        }
+    }
 }
 
 fn outcome_name(o: i8) -> &'static str {
@@ -445,6 +566,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     let results = lcm.subscribe::<pick_result_t>(&channels.pick_result, 8)?;
     let truth = lcm.subscribe::<sim_ground_truth_t>(&ch.ground_truth, 4)?;
     let status = lcm.subscribe::<arm_status_t>(&ch.arm_status, 4)?;
+    let mut watch = StageWatch::new(&lcm, &channels)?;
     let mut trials = Vec::new();
     for k in 0..args.trials {
         if stop.load(Ordering::Relaxed) {
@@ -476,7 +598,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             restart: false,
         })?;
         let trial = run_trial(
-            &lcm, &mut sup, &status, &truth, &results, args, &robot, &object, seed, k,
+            &lcm, &mut sup, &status, &truth, &results, &mut watch, args, &robot, &object, seed, k,
         )?;
         sup.stop(&sim_name);
         eprintln!(
@@ -487,6 +609,11 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
                 ", grasp point {:.1} cm from the label",
                 e * 100.0
             ))
+        );
+        eprintln!(
+            "demo: trial {k}: {:.1} s wall: {}",
+            trial.duration,
+            trial.stages.describe()
         );
         trials.push(trial);
         // Ctrl-C reaches the logger too, which then ends cleanly.
@@ -519,6 +646,7 @@ fn run_trial(
     status: &lcm::Subscription<arm_status_t>,
     truth: &lcm::Subscription<sim_ground_truth_t>,
     results: &lcm::Subscription<pick_result_t>,
+    watch: &mut StageWatch,
     args: &DemoArgs,
     robot: &Robot,
     object: &str,
@@ -554,6 +682,7 @@ fn run_trial(
         }
     }
     let request_id = k as i64 + 1;
+    watch.begin(request_id);
     lcm.publish(
         "PICK_REQUEST",
         &pick_request_t {
@@ -573,7 +702,9 @@ fn run_trial(
             break None;
         }
         check_processes(sup)?;
-        match results.recv_timeout(lcm, Duration::from_millis(200))? {
+        let got = results.recv_timeout(lcm, Duration::from_millis(200))?;
+        watch.poll();
+        match got {
             Some(Ok(r)) if r.message.request_id == request_id => break Some(r.message),
             _ => {}
         }
@@ -621,6 +752,9 @@ fn run_trial(
             ),
         ),
     };
+    let duration = started.elapsed().as_secs_f64();
+    // Timed from the request, not from the simulator's start.
+    let stages = watch.stages(watch.start.elapsed().as_secs_f64());
     Ok(Trial {
         object: object.to_string(),
         seed,
@@ -629,7 +763,8 @@ fn run_trial(
         error,
         lifted,
         rise,
-        duration: started.elapsed().as_secs_f64(),
+        duration,
+        stages,
     })
 }
 
@@ -699,6 +834,10 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
                 "message": t.message, "grasp_error_m": t.error, "sim_lifted": t.lifted,
                 "object_rise_m": t.rise,
                 "duration_s": t.duration,
+                "stages_s": {
+                    "views": t.stages.views, "detect_locate": t.stages.locate,
+                    "plan": t.stages.plan, "execute_hold": t.stages.execute,
+                },
             })
         })
         .collect();

@@ -867,8 +867,9 @@ fn empty_hypothesis() -> grasp_hypothesis_t {
     }
 }
 
-/// LCM subscriptions take GLib regexes; channel names are literal.
-fn regex_quote(channel: &str) -> String {
+/// `channel` as an LCM subscription regex that matches only itself (LCM
+/// subscriptions take GLib regexes; channel names are literal).
+pub fn regex_quote(channel: &str) -> String {
     let mut out = String::with_capacity(channel.len());
     for c in channel.chars() {
         if !(c.is_ascii_alphanumeric() || c == '_' || c == '-') {
