@@ -46,19 +46,22 @@ pub(crate) struct Scratch {
     /// Per x index and view of the line being swept: the best monocular
     /// ln P, then the best stereo ln P.
     best: Vec<f64>,
-    /// Cells at least two views reach, with their bounds.
-    shared: Vec<(f64, u32)>,
+    /// Runs of cells at least two views reach.
+    segments: Vec<Segment>,
+    /// Overlaps of spans on the line being sorted.
+    pieces: Vec<(u32, u32)>,
 }
 
 impl Scratch {
-    pub(crate) fn new(_cells: usize) -> Self {
+    pub(crate) fn new() -> Self {
         Self {
             spans: Vec::new(),
             sorted: Vec::new(),
             line_start: Vec::new(),
             mask: Vec::new(),
             best: Vec::new(),
-            shared: Vec::new(),
+            segments: Vec::new(),
+            pieces: Vec::new(),
         }
     }
 }
@@ -112,6 +115,33 @@ impl Cone {
     #[inline]
     fn b(&self, a: &[f64; 3], b: &[f64; 3]) -> f64 {
         a[0] * b[0] + a[1] * b[1] - self.r2 * a[2] * b[2]
+    }
+
+    /// At least the ray's ln P - d^2 / 2 sigma^2 (Eq. 1) at the cells of x
+    /// line (j, k) from x index `a` to `b`, the ray reaching them: with
+    /// Q(t) = A^2 + B^2 - (3 sigma)^2 h_z^2 along the line, d^2 = (3 sigma)^2 +
+    /// Q / h_z^2 >= (3 sigma)^2 + min Q / (min h_z)^2 there (Q <= 0 at
+    /// reached cells), less a hair for rounding (of the terms of Q, which
+    /// cancel).
+    fn most(&self, j: usize, k: usize, a: f64, b: f64, ln_p: f64, inv_two_sigma2: f64) -> f64 {
+        let row: [f64; 3] = std::array::from_fn(|m| {
+            self.base[m] + j as f64 * self.step[1][m] + k as f64 * self.step[2][m]
+        });
+        let e = &self.step[0];
+        let (qa, half_qb, qc) = (self.q(e), self.b(&row, e), self.q(&row));
+        if qa <= 0.0 {
+            return ln_p;
+        }
+        let t = (-half_qb / qa).clamp(a, b);
+        let q_min = (qa * t * t + 2.0 * half_qb * t + qc).min(0.0);
+        let z_min = (row[2] + a * e[2]).min(row[2] + b * e[2]);
+        if z_min <= 0.0 {
+            return ln_p;
+        }
+        let rounding = 1e-6 * (1.0 + self.r2)
+            + 1e-9 * (qa * t * t + (2.0 * half_qb * t).abs() + qc.abs()) / (z_min * z_min);
+        let d2 = self.r2 + q_min / (z_min * z_min) - rounding;
+        ln_p - d2.max(0.0) * inv_two_sigma2
     }
 
     /// The leading coefficient along `axis` and its inverse, if the axis
@@ -204,17 +234,60 @@ fn line_spans(
         if lo_i > hi_i {
             continue;
         }
+        // Tighter: the lines of this plane that meet the cone (the x-line
+        // quadratic's discriminant, itself a quadratic in the inner index,
+        // is >= 0), when that is well conditioned. Expanded about the inner
+        // index ii0 mid-range, next to the cone, so that its terms do not
+        // cancel.
+        let ii0 = floor_f(0.5 * (lo_i + hi_i));
+        let at_ref: [f64; 3] = std::array::from_fn(|m| {
+            cone.base[m] + io as f64 * cone.step[outer][m] + ii0 * cone.step[inner][m]
+        });
+        let g = &cone.step[inner];
+        let (hb0, hb1) = (cone.b(&at_ref, &e), cone.b(g, &e));
+        let (c0, c1, c2) = (cone.q(&at_ref), cone.b(&at_ref, g), cone.q(g));
+        let d2 = hb1 * hb1 - qa * c2;
+        // With it, a line's discriminant is d2 ((ii - c)^2 - w2).
+        let (lo_i, hi_i, by_plane) = if d2 < -1e-3 * (hb1 * hb1 + qa * c2.abs()) {
+            let d1 = hb0 * hb1 - qa * c1;
+            let d0 = hb0 * hb0 - qa * c0;
+            let w2 = (d1 * d1 - d2 * d0) / (d2 * d2);
+            if w2 < -(EDGE * EDGE) {
+                continue;
+            }
+            let (centre, w) = (ii0 - d1 / d2, w2.max(0.0).sqrt() + EDGE);
+            (
+                lo_i.max(ceil_f((centre - w).max(-1.0))),
+                hi_i.min(floor_f((centre + w).min(n_in as f64))),
+                Some((centre, w2, -d2 * inv_qa * inv_qa)),
+            )
+        } else {
+            (lo_i, hi_i, None)
+        };
+        if lo_i > hi_i {
+            continue;
+        }
         let mut lo_i = lo_i as usize;
         if inner == 2 {
             lo_i = lo_i.max(k_min);
         }
-        let at_outer =
-            std::array::from_fn::<f64, 3, _>(|m| cone.base[m] + io as f64 * cone.step[outer][m]);
         for ii in lo_i..=hi_i as usize {
-            let row: [f64; 3] =
-                std::array::from_fn(|m| at_outer[m] + ii as f64 * cone.step[inner][m]);
-            let half_qb = cone.b(&row, &e);
-            let hw2 = (half_qb * half_qb - qa * cone.q(&row)) * inv_qa * inv_qa;
+            let fi = ii as f64;
+            let row_z = at_ref[2] + (fi - ii0) * g[2];
+            let (half_qb, hw2) = match by_plane {
+                Some((centre, w2, k2)) => (
+                    hb0 + (fi - ii0) * hb1,
+                    k2 * (w2 - (fi - centre) * (fi - centre)),
+                ),
+                None => {
+                    let row: [f64; 3] = std::array::from_fn(|m| at_ref[m] + (fi - ii0) * g[m]);
+                    let half_qb = cone.b(&row, &e);
+                    (
+                        half_qb,
+                        (half_qb * half_qb - qa * cone.q(&row)) * inv_qa * inv_qa,
+                    )
+                }
+            };
             if hw2 < -(EDGE * EDGE) {
                 continue;
             }
@@ -229,7 +302,7 @@ fn line_spans(
             let (lo, hi) = (lo as usize, hi as usize);
             let (j, k) = if outer == 1 { (io, ii) } else { (ii, io) };
             let line = (j + dims[1] * k) as u32;
-            let depth = |i: usize| row[2] + i as f64 * e[2];
+            let depth = |i: usize| row_z + i as f64 * e[2];
             if stereo || depth(lo).min(depth(hi)) <= 1e-6 {
                 // Depth limits (or cells next to the camera plane): every cell.
                 push_hits(v, r, id, line, [lo, j, k], hi, out);
@@ -481,13 +554,14 @@ impl TermBound {
             )
         };
         let background = at(f64::NEG_INFINITY);
-        let table = std::iter::once(background)
-            .chain((1..=BOUND_BINS + 1).map(|c| {
-                // ln P <= 0, so the last code is exact at P = 1.
-                let t = at(bins.edge(c)).max(background);
-                t + 1e-9 * (1.0 + t.abs())
-            }))
-            .collect();
+        let mut table = vec![background];
+        for c in 1..=BOUND_BINS + 1 {
+            // ln P <= 0, so the last code is exact at P = 1. Made to rise
+            // to the last bit, so that a bound from a larger ln P is larger.
+            let t = at(bins.edge(c));
+            let t = (t + 1e-9 * (1.0 + t.abs())).max(table[c - 1]);
+            table.push(t);
+        }
         Self { table }
     }
 
@@ -506,20 +580,6 @@ impl TermBound {
             0
         };
         self.table[c].max(stereo)
-    }
-
-    /// The largest bound of a cell whose monocular ln P is at most `mono`
-    /// (the table need not rise to the last bit).
-    fn most(&self, bins: &Bins, mono: f64, stereo: f64) -> f64 {
-        let upto = if mono > f64::NEG_INFINITY {
-            bins.code(mono)
-        } else {
-            0
-        };
-        self.table[..=upto]
-            .iter()
-            .fold(f64::NEG_INFINITY, |a, &b| a.max(b))
-            .max(stereo)
     }
 }
 
@@ -566,115 +626,282 @@ impl Best {
     }
 }
 
-/// Sweeps the lines' spans, handing `emit` the cells at least two views
-/// reach with their bounds or, given `single`, instead the cells one view
-/// reaches where `single[view]`. Returns how many cells some view reaches.
+/// Sorts `spans` into `out` by `key` (below `keys`), stably, and sets
+/// `start` to where each key's spans start (one more entry than keys).
+fn counting_sort(
+    spans: &[Span],
+    out: &mut Vec<Span>,
+    start: &mut Vec<u32>,
+    keys: usize,
+    key: impl Fn(&Span) -> u32,
+) {
+    start.clear();
+    start.resize(keys + 1, 0);
+    for s in spans {
+        start[key(s) as usize + 1] += 1;
+    }
+    for k in 0..keys {
+        start[k + 1] += start[k];
+    }
+    out.clear();
+    out.resize(spans.len(), Span::default());
+    let mut next = start[..keys].to_vec();
+    for s in spans {
+        let at = &mut next[key(s) as usize];
+        out[*at as usize] = *s;
+        *at += 1;
+    }
+}
+
+/// A run of cells on one line that at least two views reach, with a bound
+/// on the Eq. 9 sum of every cell in it.
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    bound: f64,
+    line: u32,
+    lo: u32,
+    hi: u32,
+}
+
+/// From each line's spans (sorted by first cell): counts the cells some ray
+/// reaches (the union of the spans), and lists the segments where spans of
+/// different views overlap, each bounded by what the spans overlapping it
+/// can give its cells ([`Cone::most`]). Returns the number of cells reached.
+fn segments(
+    grid: &Grid,
+    views: &[PreparedView],
+    rays: &[RayId],
+    cones: &[Option<Cone>],
+    bins: &Bins,
+    bounds: &[TermBound],
+    scratch: &mut Scratch,
+) -> usize {
+    let Scratch {
+        sorted,
+        line_start,
+        segments,
+        pieces,
+        ..
+    } = scratch;
+    segments.clear();
+    let ny = grid.dims()[1];
+    let mut reached = 0usize;
+    let mut mono = vec![f64::NEG_INFINITY; views.len()];
+    let mut stereo = vec![f64::NEG_INFINITY; views.len()];
+    for line in 0..line_start.len() - 1 {
+        let spans = &sorted[line_start[line] as usize..line_start[line + 1] as usize];
+        if spans.is_empty() {
+            continue;
+        }
+        // The union, and the overlaps of spans of different views.
+        pieces.clear();
+        let (mut run_lo, mut run_hi) = (spans[0].lo, spans[0].hi);
+        for (n, a) in spans.iter().enumerate() {
+            if a.lo > run_hi {
+                reached += (run_hi - run_lo + 1) as usize;
+                (run_lo, run_hi) = (a.lo, a.hi);
+            } else {
+                run_hi = run_hi.max(a.hi);
+            }
+            let view = rays[a.ray as usize].view;
+            for b in &spans[n + 1..] {
+                if b.lo > a.hi {
+                    break;
+                }
+                if rays[b.ray as usize].view != view {
+                    pieces.push((b.lo, a.hi.min(b.hi)));
+                }
+            }
+        }
+        reached += (run_hi - run_lo + 1) as usize;
+        if pieces.is_empty() {
+            continue;
+        }
+        pieces.sort_unstable();
+        let (j, k) = (line % ny, line / ny);
+        let mut push = |lo: u32, hi: u32| {
+            for s in spans.iter().take_while(|s| s.lo <= hi) {
+                if s.hi >= lo {
+                    let id = rays[s.ray as usize];
+                    let v = &views[id.view];
+                    let r = &v.rays[id.ray];
+                    let (a, b) = (s.lo.max(lo) as f64, s.hi.min(hi) as f64);
+                    let top = match &cones[s.ray as usize] {
+                        Some(cone) => cone.most(j, k, a, b, r.ln_p, v.inv_two_sigma2()),
+                        None => r.ln_p,
+                    };
+                    if r.candidate.depth.is_some() {
+                        stereo[id.view] = stereo[id.view].max(top);
+                    } else {
+                        mono[id.view] = mono[id.view].max(top);
+                    }
+                }
+            }
+            let mut bound = 0.0;
+            for (view, b) in bounds.iter().enumerate() {
+                bound += b.bound(bins, mono[view], stereo[view]);
+                mono[view] = f64::NEG_INFINITY;
+                stereo[view] = f64::NEG_INFINITY;
+            }
+            segments.push(Segment {
+                bound,
+                line: line as u32,
+                lo,
+                hi,
+            });
+        };
+        let (mut lo, mut hi) = pieces[0];
+        for &(a, b) in &pieces[1..] {
+            if a > hi + 1 {
+                push(lo, hi);
+                (lo, hi) = (a, b);
+            } else {
+                hi = hi.max(b);
+            }
+        }
+        push(lo, hi);
+    }
+    reached
+}
+
+/// Offers every cell of `segment` with its bound: the views' exact best ln P
+/// there, from the spans covering it, through the bound tables.
 #[allow(clippy::too_many_arguments)]
-fn sweep(
+fn refine(
     grid: &Grid,
     views: &[PreparedView],
     rays: &[RayId],
     bins: &Bins,
     bounds: &[TermBound],
     scratch: &mut Scratch,
-    single: Option<&[bool]>,
-    mut emit: impl FnMut(u32, f64),
-) -> usize {
+    segment: &Segment,
+    best: &mut Best,
+) {
     let dims = grid.dims();
     let n_views = views.len();
-    let any_stereo = views
-        .iter()
-        .any(|v| v.rays.iter().any(|r| r.candidate.depth.is_some()));
-    // Whether a reached cell (m != 0) is one to bound.
-    let selected = |m: u32| match single {
-        None => m & (m - 1) != 0,
-        Some(wanted) => m & (m - 1) == 0 && wanted[m.trailing_zeros() as usize],
-    };
-    let mut reached = 0usize;
+    let line = segment.line as usize;
+    let (j, k) = (line % dims[1], line / dims[1]);
+    let (lo, hi) = (segment.lo as usize, segment.hi as usize);
+    let width = (hi - lo + 1) * n_views;
+    let Scratch {
+        sorted,
+        line_start,
+        best: field,
+        ..
+    } = scratch;
+    field.clear();
+    field.resize(2 * width, f64::NEG_INFINITY);
+    let (mono, stereo) = field.split_at_mut(width);
+    for s in &sorted[line_start[line] as usize..line_start[line + 1] as usize] {
+        let (a, b) = ((s.lo as usize).max(lo), (s.hi as usize).min(hi));
+        if a > b {
+            continue;
+        }
+        let id = rays[s.ray as usize];
+        let v = &views[id.view];
+        let r = &v.rays[id.ray];
+        let t = v.axis_terms();
+        let (y, z) = (&t[1][j], &t[2][k]);
+        let yz = [y[0] + z[0], y[1] + z[1], y[2] + z[2]];
+        for (i, x) in t[0].iter().enumerate().take(b + 1).skip(a) {
+            let Some((u, pv, depth)) = project_h(x, &yz) else {
+                continue;
+            };
+            let at = (i - lo) * n_views + id.view;
+            match v.spread(r, u, pv, depth) {
+                Spread::None => {}
+                Spread::Mono(x) => mono[at] = mono[at].max(x),
+                Spread::Stereo(x) => stereo[at] = stereo[at].max(x),
+            }
+        }
+    }
+    for i in lo..=hi {
+        let at = (i - lo) * n_views;
+        let mut bound = 0.0;
+        for (view, b) in bounds.iter().enumerate() {
+            bound += b.bound(bins, mono[at + view], stereo[at + view]);
+        }
+        debug_assert!(bound <= segment.bound, "{bound} > {}", segment.bound);
+        best.offer(bound, (i + line * dims[0]) as u32);
+    }
+}
+
+/// Offers every cell that only view `v` reaches, for the views with
+/// `wanted[v]`, with its bound (as [`refine`] does).
+#[allow(clippy::too_many_arguments)]
+fn singles(
+    grid: &Grid,
+    views: &[PreparedView],
+    rays: &[RayId],
+    bins: &Bins,
+    bounds: &[TermBound],
+    scratch: &mut Scratch,
+    wanted: &[bool],
+    best: &mut Best,
+) {
+    let dims = grid.dims();
+
     let Scratch {
         sorted,
         line_start,
         mask,
-        best,
+        best: field,
         ..
     } = scratch;
     mask.clear();
     mask.resize(dims[0], 0);
-    // Per x index and view: the best monocular and stereo ln P.
-    best.clear();
-    best.resize(2 * dims[0] * n_views, f64::NEG_INFINITY);
-    let (best_mono, best_stereo) = best.split_at_mut(dims[0] * n_views);
+    field.clear();
+    field.resize(2 * dims[0], f64::NEG_INFINITY);
+    let (mono, stereo) = field.split_at_mut(dims[0]);
     for line in 0..line_start.len() - 1 {
         let spans = &sorted[line_start[line] as usize..line_start[line + 1] as usize];
-        if spans.is_empty() {
-            continue;
-        }
-        let (mut lo, mut hi) = (usize::MAX, 0);
         for s in spans {
             let bit = 1u32 << rays[s.ray as usize].view;
             for m in &mut mask[s.lo as usize..=s.hi as usize] {
                 *m |= bit;
             }
-            lo = lo.min(s.lo as usize);
-            hi = hi.max(s.hi as usize);
-        }
-        // Branch-free over the line: how many cells are reached, and
-        // whether any is selected (almost always: several views meet).
-        let cells = &mut mask[lo..=hi];
-        reached += cells.iter().map(|&m| (m != 0) as usize).sum::<usize>();
-        let any = match single {
-            None => cells.iter().fold(0, |a, &m| a | (m & m.wrapping_sub(1))) != 0,
-            Some(_) => cells.iter().any(|&m| m != 0 && selected(m)),
-        };
-        if !any {
-            cells.fill(0);
-            continue;
         }
         let (j, k) = (line % dims[1], line / dims[1]);
-        // The views' best ln P at the selected cells, span by span.
         for s in spans {
             let id = rays[s.ray as usize];
             let v = &views[id.view];
             let r = &v.rays[id.ray];
-            let t = v.axis_terms();
-            let (y, z) = (&t[1][j], &t[2][k]);
-            let yz = [y[0] + z[0], y[1] + z[1], y[2] + z[2]];
             for i in s.lo as usize..=s.hi as usize {
                 let m = mask[i];
-                if m == 0 || !selected(m) {
+                if m != 1 << id.view || !wanted[id.view] {
                     continue;
                 }
-                let Some((u, pv, depth)) = project_h(&t[0][i], &yz) else {
+                let Some((u, pv, depth)) = v.project_cell([i, j, k]) else {
                     continue;
                 };
-                let at = i * n_views + id.view;
                 match v.spread(r, u, pv, depth) {
                     Spread::None => {}
-                    Spread::Mono(x) => best_mono[at] = best_mono[at].max(x),
-                    Spread::Stereo(x) => best_stereo[at] = best_stereo[at].max(x),
+                    Spread::Mono(x) => mono[i] = mono[i].max(x),
+                    Spread::Stereo(x) => stereo[i] = stereo[i].max(x),
                 }
             }
         }
-        for (i, m) in mask.iter_mut().enumerate().take(hi + 1).skip(lo) {
-            let views_here = std::mem::take(m);
-            if views_here == 0 || !selected(views_here) {
-                continue;
+        for s in spans {
+            for i in s.lo as usize..=s.hi as usize {
+                let m = std::mem::take(&mut mask[i]);
+                if m == 0 || m & (m - 1) != 0 || !wanted[m.trailing_zeros() as usize] {
+                    continue;
+                }
+                let view = m.trailing_zeros() as usize;
+                let mut bound = 0.0;
+                for (w, b) in bounds.iter().enumerate() {
+                    bound += if w == view {
+                        b.bound(bins, mono[i], stereo[i])
+                    } else {
+                        b.background()
+                    };
+                }
+                mono[i] = f64::NEG_INFINITY;
+                stereo[i] = f64::NEG_INFINITY;
+                best.offer(bound, (i + line * dims[0]) as u32);
             }
-            let at = i * n_views;
-            let mono = &mut best_mono[at..at + n_views];
-            let stereo = &mut best_stereo[at..at + n_views];
-            let mut bound = 0.0;
-            for (view, b) in bounds.iter().enumerate() {
-                bound += b.bound(bins, mono[view], stereo[view]);
-            }
-            mono.fill(f64::NEG_INFINITY);
-            if any_stereo {
-                stereo.fill(f64::NEG_INFINITY);
-            }
-            emit((i + line * dims[0]) as u32, bound);
         }
     }
-    reached
 }
 
 /// The counting algorithm: hypotheses, cells rejected by the
@@ -700,35 +927,29 @@ pub(crate) fn locate(
         .flat_map(|(view, v)| (0..v.rays.len()).map(move |ray| RayId { view, ray }))
         .collect();
     scratch.spans.clear();
+    let mut cones = Vec::with_capacity(rays.len());
     for (id, &RayId { view, ray }) in rays.iter().enumerate() {
         let v = &views[view];
         let k = v.camera.intrinsics();
         let alpha = v.reach().0 / k.fx.min(k.fy);
         let cone = Cone::new(v, ray);
         let id = id as u32;
-        if !line_spans(grid, v, ray, id, &cone, k_min, alpha, &mut scratch.spans) {
+        let lines = line_spans(grid, v, ray, id, &cone, k_min, alpha, &mut scratch.spans);
+        if !lines {
             walk_spans(grid, v, ray, id, &cone, k_min, alpha, &mut scratch.spans);
         }
+        cones.push(lines.then_some(cone));
     }
-    let lines = dims[1] * dims[2];
-    scratch.line_start.clear();
-    scratch.line_start.resize(lines + 1, 0);
-    for s in &scratch.spans {
-        scratch.line_start[s.line as usize + 1] += 1;
-    }
-    for l in 0..lines {
-        scratch.line_start[l + 1] += scratch.line_start[l];
-    }
-    scratch.sorted.clear();
-    scratch.sorted.resize(scratch.spans.len(), Span::default());
-    {
-        let mut next = scratch.line_start.clone();
-        for s in &scratch.spans {
-            let at = &mut next[s.line as usize];
-            scratch.sorted[*at as usize] = *s;
-            *at += 1;
-        }
-    }
+    // By first cell, then (stably) by line: sorted by line, then first cell.
+    let Scratch {
+        spans,
+        sorted,
+        line_start,
+        ..
+    } = &mut *scratch;
+    counting_sort(spans, sorted, line_start, dims[0], |s| s.lo);
+    counting_sort(sorted, spans, line_start, dims[1] * dims[2], |s| s.line);
+    std::mem::swap(spans, sorted);
 
     // Upper bounds on Eq. 9, summed in view order like the exact sum (so
     // each is at least its cell's exact sum): first of the cells several
@@ -741,18 +962,9 @@ pub(crate) fn locate(
         .iter()
         .map(|v| TermBound::new(v, &bins, k_floor))
         .collect();
-    let mut shared = std::mem::take(&mut scratch.shared);
-    shared.clear();
-    let reached = sweep(
-        grid,
-        views,
-        &rays,
-        &bins,
-        &bounds,
-        scratch,
-        None,
-        |cell, bound| shared.push((bound, cell)),
-    );
+    let reached = segments(grid, views, &rays, &cones, &bins, &bounds, scratch);
+    let mut segments = std::mem::take(&mut scratch.segments);
+    segments.sort_unstable_by(|a, b| b.bound.total_cmp(&a.bound));
     let single_most: Vec<f64> = (0..views.len())
         .map(|i| {
             let top = |stereo: bool| {
@@ -763,7 +975,7 @@ pub(crate) fn locate(
                     .map(|r| r.ln_p)
                     .fold(f64::NEG_INFINITY, f64::max)
             };
-            let most = bounds[i].most(&bins, top(false), top(true));
+            let most = bounds[i].bound(&bins, top(false), top(true));
             let mut sum = 0.0;
             for (k, b) in bounds.iter().enumerate() {
                 sum += if k == i { most } else { b.background() };
@@ -773,9 +985,16 @@ pub(crate) fn locate(
         .collect();
     let mut m = 64 * cfg.top_k;
     let result = loop {
+        // Segments best bound first, cell by cell until none can enter.
         let mut best = Best::new(m);
-        for &(bound, cell) in &shared {
-            best.offer(bound, cell);
+        for segment in &segments {
+            if best.excludes(segment.bound) {
+                best.outside = best.outside.max(segment.bound);
+                break;
+            }
+            refine(
+                grid, views, &rays, &bins, &bounds, scratch, segment, &mut best,
+            );
         }
         let wanted: Vec<bool> = single_most
             .iter()
@@ -788,22 +1007,19 @@ pub(crate) fn locate(
             })
             .collect();
         if wanted.iter().any(|&w| w) {
-            sweep(
-                grid,
-                views,
-                &rays,
-                &bins,
-                &bounds,
-                scratch,
-                Some(&wanted),
-                |cell, bound| best.offer(bound, cell),
+            singles(
+                grid, views, &rays, &bins, &bounds, scratch, &wanted, &mut best,
             );
         }
         let best_outside = best.outside;
         let mut cells: Vec<ScoredCell> = best
             .heap
             .into_iter()
-            .map(|std::cmp::Reverse(Ranked(_, j))| exact(grid, views, j as usize))
+            .map(|std::cmp::Reverse(Ranked(bound, j))| {
+                let cell = exact(grid, views, j as usize);
+                debug_assert!(cell.log_likelihood <= bound, "cell {j}: {cell:?} > {bound}");
+                cell
+            })
             .collect();
         let (hypotheses, rejected) = select(cfg, grid, views, &mut cells, images);
         let complete = best_outside == f64::NEG_INFINITY;
@@ -816,7 +1032,7 @@ pub(crate) fn locate(
         }
         m *= 8;
     };
-    scratch.shared = shared;
+    scratch.segments = segments;
     result
 }
 
@@ -926,7 +1142,7 @@ mod tests {
     fn check(cfg: &LocatorConfig, views: &[View], what: &str) {
         let grid = Grid::new(&cfg.grid).unwrap();
         let prepared = prepare(cfg, &grid, views).unwrap();
-        let mut scratch = Scratch::new(grid.len());
+        let mut scratch = Scratch::new();
         // Twice, so that the second call runs on used memory.
         for _ in 0..2 {
             let (fast, _, reached) = locate(cfg, &grid, &prepared, &mut scratch, None);

@@ -8,8 +8,9 @@
 //! the grasp hypotheses.
 //!
 //! [`Locator::locate`] is the counting algorithm of Sec. 3.5: only rays with
-//! P > 0.1 (footnote 7), only cells within 3 sigma of one of them, per-view
-//! fields accumulated as the rays are walked ([`counting`]);
+//! P > 0.1 (footnote 7), only cells within 3 sigma of one of them, found as
+//! runs of cells without testing each, and fields evaluated only where the
+//! views meet and could win ([`counting`]);
 //! [`reference::locate`] sums Eq. 9 over every cell and is what the tests
 //! hold it to.
 
@@ -201,7 +202,7 @@ impl Locator {
         cfg.validate()?;
         let grid = Grid::new(&cfg.grid)?;
         Ok(Self {
-            scratch: counting::Scratch::new(grid.len()),
+            scratch: counting::Scratch::new(),
             cfg,
             grid,
         })

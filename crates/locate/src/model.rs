@@ -193,6 +193,11 @@ impl PreparedView {
         (self.max_px2.sqrt(), self.max_depth)
     }
 
+    /// 1 / (2 sigma^2) of Eq. 1, per square pixel.
+    pub(crate) fn inv_two_sigma2(&self) -> f64 {
+        self.inv_two_sigma2
+    }
+
     /// Pixel coordinates and camera depth of a base-frame point, if in front.
     #[inline]
     pub fn project(&self, p: &Point3<f64>) -> Option<(f64, f64, f64)> {
