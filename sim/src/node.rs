@@ -4,18 +4,27 @@
 //! ground truth, on the channels of the robot config. Faults can be
 //! injected for tests: a seeded fraction of published messages dropped,
 //! status delayed, a joint frozen.
+//!
+//! Cameras either render each due frame before the physics goes on
+//! ([`CameraTiming::EveryFrame`]: the same frames whatever the machine), or
+//! on a thread of their own ([`CameraTiming::Background`]): a due frame is
+//! captured only when the renderer is free, so, like a real camera's frame
+//! rate, the images come as fast as they can be made while the physics runs
+//! ahead of the wall clock instead of waiting for them.
 
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use lcm::{Lcm, Message, Subscription};
-use lcmtypes::stair::{arm_status_t, gripper_command_t, joint_trajectory_t};
+use lcmtypes::stair::{arm_status_t, gripper_command_t, image_t, joint_trajectory_t};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::view::{self, View};
+use crate::view::{self, CameraCapture, View};
 use crate::{Sim, SimError};
 
 /// Faults to inject.
@@ -31,6 +40,16 @@ pub struct Faults {
     pub freeze_joint: Option<usize>,
 }
 
+/// When camera frames are rendered (see the module documentation).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum CameraTiming {
+    /// Every due frame, before the next physics step.
+    #[default]
+    EveryFrame,
+    /// On the renderer's thread; due frames are skipped while it is busy.
+    Background,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct NodeOptions {
     /// Pace the simulation to the wall clock.
@@ -39,6 +58,7 @@ pub struct NodeOptions {
     pub duration: Option<f64>,
     /// Camera frames per simulated second for each configured camera (0: none).
     pub camera_rate_hz: f64,
+    pub camera_timing: CameraTiming,
     /// Ground truth messages per simulated second (0: none).
     pub ground_truth_rate_hz: f64,
     /// Write a snapshot PNG every this many simulated seconds into `snapshot_dir`.
@@ -55,6 +75,7 @@ impl Default for NodeOptions {
             realtime: false,
             duration: None,
             camera_rate_hz: 5.0,
+            camera_timing: CameraTiming::default(),
             ground_truth_rate_hz: 50.0,
             snapshot_every: None,
             snapshot_dir: None,
@@ -119,6 +140,100 @@ pub struct RunSummary {
     pub rejected: u64,
     pub gripper_commands: u64,
     pub snapshots: u64,
+    /// Camera frames rendered (each camera's images count once).
+    pub frames: u64,
+    /// Due frames not captured because the background renderer was busy.
+    pub frames_skipped: u64,
+}
+
+/// A frame: each camera's capture and the channel its images go out on.
+type FrameJob = Vec<(String, CameraCapture)>;
+/// The rendered frame: (channel, image) in publishing order.
+type FrameImages = Vec<(String, image_t)>;
+
+/// The renderer's thread: captures in, their images out.
+struct BackgroundRenderer {
+    jobs: Option<mpsc::Sender<FrameJob>>,
+    results: mpsc::Receiver<Result<FrameImages, SimError>>,
+    thread: Option<JoinHandle<()>>,
+    busy: bool,
+}
+
+impl BackgroundRenderer {
+    fn start() -> Result<BackgroundRenderer, SimError> {
+        let (jobs, job_rx) = mpsc::channel::<FrameJob>();
+        let (result_tx, results) = mpsc::channel();
+        let thread = std::thread::Builder::new()
+            .name("sim-cameras".into())
+            .spawn(move || {
+                for captures in job_rx {
+                    let mut images = Vec::new();
+                    let mut outcome = Ok(());
+                    for (channel, c) in &captures {
+                        match c.render() {
+                            Ok(v) => images.extend(v.into_iter().map(|i| (channel.clone(), i))),
+                            Err(e) => {
+                                outcome = Err(e);
+                                break;
+                            }
+                        }
+                    }
+                    if result_tx.send(outcome.map(|_| images)).is_err() {
+                        break;
+                    }
+                }
+            })
+            .map_err(|e| SimError::BadOption(format!("cannot start the camera thread: {e}")))?;
+        Ok(BackgroundRenderer {
+            jobs: Some(jobs),
+            results,
+            thread: Some(thread),
+            busy: false,
+        })
+    }
+
+    /// The finished frame's images, if there is one; with `wait`, blocks
+    /// for the frame in progress.
+    fn finished(&mut self, wait: bool) -> Result<Option<FrameImages>, SimError> {
+        if !self.busy {
+            return Ok(None);
+        }
+        let got = if wait {
+            self.results.recv().map_err(|_| ())
+        } else {
+            match self.results.try_recv() {
+                Ok(r) => Ok(r),
+                Err(mpsc::TryRecvError::Empty) => return Ok(None),
+                Err(mpsc::TryRecvError::Disconnected) => Err(()),
+            }
+        };
+        self.busy = false;
+        match got {
+            Ok(r) => r.map(Some),
+            Err(()) => Err(SimError::BadOption(
+                "the camera thread stopped (it panicked rendering a frame)".into(),
+            )),
+        }
+    }
+
+    fn submit(&mut self, captures: FrameJob) -> Result<(), SimError> {
+        let sent = self.jobs.as_ref().map(|j| j.send(captures).is_ok());
+        if sent != Some(true) {
+            return Err(SimError::BadOption("the camera thread stopped".into()));
+        }
+        self.busy = true;
+        Ok(())
+    }
+}
+
+impl Drop for BackgroundRenderer {
+    fn drop(&mut self) {
+        // Closing the job channel ends the thread after its current frame.
+        self.jobs = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 /// A periodic event in simulated time.
@@ -164,6 +279,7 @@ pub struct SimNode<'a> {
     delayed: VecDeque<(f64, arm_status_t)>,
     drops: ChaCha8Rng,
     frames: u64,
+    renderer: Option<BackgroundRenderer>,
     summary: RunSummary,
 }
 
@@ -184,7 +300,16 @@ impl<'a> SimNode<'a> {
                 message: e.to_string(),
             })?;
         }
+        let renderer = match options.camera_timing {
+            CameraTiming::Background
+                if options.camera_rate_hz > 0.0 && !sim.robot().config().cameras.is_empty() =>
+            {
+                Some(BackgroundRenderer::start()?)
+            }
+            _ => None,
+        };
         Ok(SimNode {
+            renderer,
             status: Every::new(rate).ok_or_else(|| {
                 SimError::BadOption(format!("status rate {rate} Hz, expected > 0"))
             })?,
@@ -282,11 +407,32 @@ impl<'a> SimNode<'a> {
             let g = self.sim.ground_truth();
             self.publish(&cfg.channels.ground_truth, &g)?;
         }
+        self.publish_rendered(false)?;
         if self.cameras.as_mut().is_some_and(|e| e.due(t)) {
-            self.frames += 1;
-            for cam in &cfg.cameras {
-                for img in view::camera_images(&self.sim, cam, self.frames)? {
-                    self.publish(&cam.channel, &img)?;
+            match &mut self.renderer {
+                Some(r) if r.busy => self.summary.frames_skipped += 1,
+                Some(_) => {
+                    self.frames += 1;
+                    let captures = cfg
+                        .cameras
+                        .iter()
+                        .map(|cam| {
+                            CameraCapture::new(&self.sim, cam, self.frames)
+                                .map(|c| (cam.channel.clone(), c))
+                        })
+                        .collect::<Result<Vec<_>, _>>()?;
+                    if let Some(r) = &mut self.renderer {
+                        r.submit(captures)?;
+                    }
+                }
+                None => {
+                    self.frames += 1;
+                    for cam in &cfg.cameras {
+                        for img in view::camera_images(&self.sim, cam, self.frames)? {
+                            self.publish(&cam.channel, &img)?;
+                        }
+                    }
+                    self.summary.frames += 1;
                 }
             }
         }
@@ -301,6 +447,25 @@ impl<'a> SimNode<'a> {
                 view::save_png(&img, &path)?;
                 self.summary.snapshots += 1;
             }
+        }
+        Ok(())
+    }
+
+    /// Publishes the background renderer's finished frame, if any (with
+    /// `wait`, the frame in progress too).
+    fn publish_rendered(&mut self, wait: bool) -> Result<(), SimError> {
+        let Some(images) = self
+            .renderer
+            .as_mut()
+            .map(|r| r.finished(wait))
+            .transpose()?
+            .flatten()
+        else {
+            return Ok(());
+        };
+        self.summary.frames += 1;
+        for (channel, img) in images {
+            self.publish(&channel, &img)?;
         }
         Ok(())
     }
@@ -335,6 +500,8 @@ impl<'a> SimNode<'a> {
                 }
             }
         }
+        // The frame being rendered is not lost.
+        self.publish_rendered(true)?;
         self.summary.sim_time = self.sim.time() - t0;
         self.summary.wall_time = start.elapsed().as_secs_f64();
         Ok(self.summary.clone())

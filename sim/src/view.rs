@@ -306,52 +306,86 @@ pub fn save_gif(frames: &[image::RgbImage], path: &Path, delay_ms: u32) -> Resul
     Ok(())
 }
 
-/// Images of one configured camera at the current state: the RGB image,
-/// and for a stereo camera also its depth image (FORMAT_DEPTH_F32, same
-/// camera model, same utime).
-pub fn camera_images(sim: &Sim, cam: &CameraConfig, frame: u64) -> Result<Vec<image_t>, SimError> {
-    let q = sim.joint_positions();
-    let camera = sim.robot().camera(&cam.name, &q)?;
-    let seed = sim.options().world.seed ^ frame.wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    let s = scene(sim);
-    let rendered = render::render(&s, &camera, &camera_options(seed))?;
-    let model = camera.to_lcm();
-    let utime = sim.utime();
-    let (w, h) = (rendered.rgb.width(), rendered.rgb.height());
-    let rgb = rendered.rgb.as_raw().clone();
-    // A stereo camera's depth goes out before its colour image (same
-    // camera and utime), so that a detector has it when the colour image
-    // it belongs to arrives (`nodes::detector`).
-    let mut out = Vec::new();
-    if cam.stereo {
-        let baseline = cam.baseline.unwrap_or(0.1);
-        let fx = camera.intrinsics().fx;
-        let depth = stereo_depth(sim, &s, &rendered, fx, baseline, seed);
-        let bytes: Vec<u8> = depth.iter().flat_map(|d| d.to_le_bytes()).collect();
+/// What one configured camera sees at one instant, captured from the
+/// simulation and rendered later (possibly on another thread, while the
+/// physics goes on): the scene as it was, the camera posed from the arm as
+/// it was, and the frame's time and noise seed.
+#[derive(Debug, Clone)]
+pub struct CameraCapture {
+    scene: Scene,
+    camera: PinholeCamera,
+    name: String,
+    stereo_baseline: Option<f64>,
+    utime: i64,
+    seed: u64,
+}
+
+impl CameraCapture {
+    /// The camera `cam` at the simulation's current state; `frame` numbers
+    /// the frame (it seeds the frame's noise).
+    pub fn new(sim: &Sim, cam: &CameraConfig, frame: u64) -> Result<CameraCapture, SimError> {
+        let q = sim.joint_positions();
+        Ok(CameraCapture {
+            scene: scene(sim),
+            camera: sim.robot().camera(&cam.name, &q)?,
+            name: cam.name.clone(),
+            stereo_baseline: cam.stereo.then(|| cam.baseline.unwrap_or(0.1)),
+            utime: sim.utime(),
+            seed: sim.options().world.seed ^ frame.wrapping_mul(0x9e37_79b9_7f4a_7c15),
+        })
+    }
+
+    /// Simulated time of the capture, microseconds.
+    pub fn utime(&self) -> i64 {
+        self.utime
+    }
+
+    /// The RGB image, and for a stereo camera also its depth image
+    /// (FORMAT_DEPTH_F32, same camera model, same utime) before it.
+    pub fn render(&self) -> Result<Vec<image_t>, SimError> {
+        let rendered = render::render(&self.scene, &self.camera, &camera_options(self.seed))?;
+        let model = self.camera.to_lcm();
+        let (w, h) = (rendered.rgb.width(), rendered.rgb.height());
+        let rgb = rendered.rgb.as_raw().clone();
+        // A stereo camera's depth goes out before its colour image (same
+        // camera and utime), so that a detector has it when the colour image
+        // it belongs to arrives (`nodes::detector`).
+        let mut out = Vec::new();
+        if let Some(baseline) = self.stereo_baseline {
+            let fx = self.camera.intrinsics().fx;
+            let depth = stereo_depth(&self.scene, &rendered, fx, baseline, self.seed);
+            let bytes: Vec<u8> = depth.iter().flat_map(|d| d.to_le_bytes()).collect();
+            out.push(image_t {
+                utime: self.utime,
+                camera: self.name.clone(),
+                width: w as i32,
+                height: h as i32,
+                row_stride: (w * 4) as i32,
+                pixel_format: image_t::FORMAT_DEPTH_F32,
+                camera_model: model.clone(),
+                num_bytes: bytes.len() as i32,
+                data: bytes,
+            });
+        }
         out.push(image_t {
-            utime,
-            camera: cam.name.clone(),
+            utime: self.utime,
+            camera: self.name.clone(),
             width: w as i32,
             height: h as i32,
-            row_stride: (w * 4) as i32,
-            pixel_format: image_t::FORMAT_DEPTH_F32,
-            camera_model: model.clone(),
-            num_bytes: bytes.len() as i32,
-            data: bytes,
+            row_stride: (w * 3) as i32,
+            pixel_format: image_t::FORMAT_RGB8,
+            camera_model: model,
+            num_bytes: rgb.len() as i32,
+            data: rgb,
         });
+        Ok(out)
     }
-    out.push(image_t {
-        utime,
-        camera: cam.name.clone(),
-        width: w as i32,
-        height: h as i32,
-        row_stride: (w * 3) as i32,
-        pixel_format: image_t::FORMAT_RGB8,
-        camera_model: model.clone(),
-        num_bytes: rgb.len() as i32,
-        data: rgb,
-    });
-    Ok(out)
+}
+
+/// Images of one configured camera at the current state (see
+/// [`CameraCapture::render`]).
+pub fn camera_images(sim: &Sim, cam: &CameraConfig, frame: u64) -> Result<Vec<image_t>, SimError> {
+    CameraCapture::new(sim, cam, frame)?.render()
 }
 
 /// Stereo depth as a Bumblebee-class camera measures it: no depth on
@@ -359,14 +393,12 @@ pub fn camera_images(sim: &Sim, cam: &CameraConfig, frame: u64) -> Result<Vec<im
 /// textureless patches (nothing to match), and elsewhere the exact depth
 /// plus noise that grows with the square of the distance.
 pub fn stereo_depth(
-    sim: &Sim,
     scene: &Scene,
     rendered: &render::Rendered,
     fx: f64,
     baseline: f64,
     seed: u64,
 ) -> Vec<f32> {
-    let _ = sim;
     let (w, h) = (
         rendered.rgb.width() as usize,
         rendered.rgb.height() as usize,

@@ -333,3 +333,82 @@ fn bad_node_options_are_errors() {
     );
     assert!(r.is_err());
 }
+
+/// Cameras on their own thread: the physics does not wait for them, so at
+/// a frame rate the renderer cannot keep up with, due frames are skipped;
+/// every frame that is rendered is published (also the one in progress at
+/// the end), posed and timed as at its capture, depth before colour; and
+/// the arm's motion is the same as with every frame rendered in the loop.
+#[test]
+fn background_cameras_skip_frames_while_busy_and_lose_none() {
+    use sim::node::CameraTiming;
+    let run = |timing: CameraTiming| {
+        let lcm = Lcm::new("memq://").unwrap();
+        let sim = new_sim("stair2", objects::ObjectClass::Mug);
+        let ch = sim.robot().config().channels.clone();
+        let cam = sim.robot().config().cameras[0].clone();
+        assert!(cam.stereo);
+        let images = lcm.subscribe::<image_t>(&cam.channel, 1000).unwrap();
+        let status = lcm.subscribe::<arm_status_t>(&ch.arm_status, 1000).unwrap();
+        let expected = sim
+            .robot()
+            .camera(&cam.name, &sim.joint_positions())
+            .unwrap()
+            .to_lcm();
+        let opts = NodeOptions {
+            duration: Some(1.0),
+            camera_timing: timing,
+            ..options(10.0)
+        };
+        let mut node = SimNode::new(sim, &lcm, opts).unwrap();
+        let summary = node
+            .run(&std::sync::atomic::AtomicBool::new(false))
+            .unwrap();
+        drain(&lcm);
+        let imgs: Vec<image_t> = std::iter::from_fn(|| images.try_recv())
+            .map(|r| r.unwrap().message)
+            .collect();
+        let statuses: Vec<arm_status_t> = std::iter::from_fn(|| status.try_recv())
+            .map(|r| r.unwrap().message)
+            .collect();
+        for img in &imgs {
+            assert_eq!(img.camera_model, expected, "the fixed stereo camera");
+        }
+        (summary, imgs, statuses)
+    };
+    let (every, every_imgs, every_status) = run(CameraTiming::EveryFrame);
+    let (bg, bg_imgs, bg_status) = run(CameraTiming::Background);
+    assert_eq!(every.frames, 11, "10 Hz over one second, t = 0 to 1");
+    assert_eq!(every.frames_skipped, 0);
+    assert_eq!(every_imgs.len(), 22);
+    assert_eq!(
+        bg.frames + bg.frames_skipped,
+        every.frames,
+        "a due frame is rendered or skipped: {bg:?}"
+    );
+    assert!(bg.frames >= 1, "{bg:?}");
+    assert_eq!(
+        bg_imgs.len() as u64,
+        2 * bg.frames,
+        "every rendered frame's depth and colour image published"
+    );
+    for (k, pair) in bg_imgs.chunks(2).enumerate() {
+        assert_eq!(pair[0].pixel_format, image_t::FORMAT_DEPTH_F32);
+        assert_eq!(pair[1].pixel_format, image_t::FORMAT_RGB8);
+        assert_eq!(pair[0].utime, pair[1].utime);
+        if k > 0 {
+            assert!(pair[0].utime > bg_imgs[2 * k - 2].utime, "frames in order");
+        }
+        // Captured at one of the due times (10 Hz from the epoch), within
+        // a physics step.
+        let t = (pair[0].utime - 1_700_000_000_000_000) as f64 * 1e-6;
+        assert!(
+            (t * 10.0 - (t * 10.0).round()).abs() < 0.05,
+            "captured at t = {t} s"
+        );
+    }
+    assert_eq!(
+        bg_status, every_status,
+        "the physics and the status stream do not depend on the cameras"
+    );
+}

@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use sim::node::{Faults, NodeOptions, SimNode};
+use sim::node::{CameraTiming, Faults, NodeOptions, SimNode};
 use sim::pick::{self, PickOptions};
 use sim::view::{self, View};
 use sim::{ObjectSpec, SceneKind, Sim, SimOptions};
@@ -45,6 +45,12 @@ pub struct SimArgs {
     /// Camera frames per simulated second, per camera (0: no images).
     #[arg(long, default_value_t = 5.0)]
     pub camera_hz: f64,
+    /// Render every due frame before the physics goes on (the same frames
+    /// on any machine, at the renderer's pace). Default: frames render on
+    /// their own thread while the physics runs, and due frames are skipped
+    /// while the renderer is busy, as a real camera's rate limits it.
+    #[arg(long)]
+    pub camera_every_frame: bool,
     /// Fault injection: drop this fraction of published messages (seeded).
     #[arg(long, default_value_t = 0.0)]
     pub drop_fraction: f64,
@@ -116,6 +122,11 @@ pub fn run(a: &SimArgs) -> Result<()> {
         realtime: a.realtime,
         duration: a.duration,
         camera_rate_hz: a.camera_hz,
+        camera_timing: if a.camera_every_frame {
+            CameraTiming::EveryFrame
+        } else {
+            CameraTiming::Background
+        },
         snapshot_every: a.snapshot_every,
         snapshot_dir: a.snapshot_dir.clone(),
         faults: Faults {
@@ -130,7 +141,7 @@ pub fn run(a: &SimArgs) -> Result<()> {
     let stop = AtomicBool::new(false);
     let s = node.run(&stop)?;
     eprintln!(
-        "simulated {:.2} s in {:.2} s wall ({:.1}x real time): {} steps, {} messages published ({} dropped), {} trajectories ({} rejected), {} gripper commands, {} snapshots",
+        "simulated {:.2} s in {:.2} s wall ({:.1}x real time): {} steps, {} messages published ({} dropped), {} trajectories ({} rejected), {} gripper commands, {} snapshots, {} camera frames ({} skipped while rendering)",
         s.sim_time,
         s.wall_time,
         s.sim_time / s.wall_time.max(1e-9),
@@ -140,7 +151,9 @@ pub fn run(a: &SimArgs) -> Result<()> {
         s.trajectories,
         s.rejected,
         s.gripper_commands,
-        s.snapshots
+        s.snapshots,
+        s.frames,
+        s.frames_skipped
     );
     Ok(())
 }
