@@ -11,7 +11,10 @@
 //!   finger opening;
 //! - a trajectory outside the joint limits, published straight to the driver,
 //!   faults it with the reason; the executive answers the next pick request
-//!   with that fault instead of moving the arm.
+//!   with that fault instead of moving the arm;
+//! - the planner process killed in the middle of a pick request (after the
+//!   views, before the plan): the pick result names the planner within the
+//!   executive's plan timeout, and the arm goes home without a fault.
 //!
 //! Each test re-runs itself (this test executable, filtered to the one test)
 //! under `stair netns`, so nothing here opens udpm in the machine's own
@@ -270,6 +273,19 @@ impl Stack {
                 }
             }
         }
+    }
+
+    /// SIGKILL at once, as a crash would end it; the exit status.
+    fn kill(&mut self, name: &str) -> ExitStatus {
+        let p = self
+            .procs
+            .iter_mut()
+            .find(|p| p.name == name)
+            .expect("started");
+        let _ = p.child.kill();
+        let status = p.child.wait().unwrap();
+        p.exited = Some(status);
+        status
     }
 
     /// SIGTERM, up to 5 s to exit, then SIGKILL; the exit status.
@@ -631,8 +647,8 @@ fn start_driver(stack: &mut Stack, driver: &Path, robot: &Robot) {
     stack.start("arm_driver", driver, &args);
 }
 
-fn start_executive(stack: &mut Stack) {
-    let args: Vec<String> = [
+fn start_executive(stack: &mut Stack, extra: &[&str]) {
+    let mut args: Vec<String> = [
         "node",
         "executive",
         "--robot",
@@ -647,6 +663,7 @@ fn start_executive(stack: &mut Stack) {
     ]
     .map(String::from)
     .to_vec();
+    args.extend(extra.iter().map(|a| a.to_string()));
     stack.start("executive", Path::new(STAIR), &args);
 }
 
@@ -689,7 +706,7 @@ fn pick_with_the_cpp_driver(driver: &Path) {
             ready.display().to_string(),
         ],
     );
-    start_executive(&mut stack);
+    start_executive(&mut stack, &[]);
     let first = bus.wait_for(
         &mut stack,
         Duration::from_secs(10),
@@ -976,7 +993,7 @@ fn fault_reported(driver: &Path) {
     let mut stack = Stack::new();
     let mut bus = Bus::new(&robot, false);
     start_driver(&mut stack, driver, &robot);
-    start_executive(&mut stack);
+    start_executive(&mut stack, &[]);
     bus.wait_log(
         &mut stack,
         "executive",
@@ -1108,5 +1125,132 @@ fn fault_reported(driver: &Path) {
     assert_eq!(
         trajectories, 1,
         "only the test's own bad trajectory went to the arm"
+    );
+}
+
+#[test]
+fn the_planner_killed_mid_request_is_named_in_the_pick_result_within_the_timeout() {
+    isolated(
+        "the_planner_killed_mid_request_is_named_in_the_pick_result_within_the_timeout",
+        planner_killed,
+    );
+}
+
+/// The executive's plan timeout in this test, seconds.
+const PLAN_TIMEOUT_S: f64 = 4.0;
+
+fn planner_killed(driver: &Path) {
+    let robot = Robot::load(ROBOT).unwrap();
+    let home = robot.config().driver.home.clone();
+    let mut stack = Stack::new();
+    // The test answers the locate request itself, once the planner is dead.
+    let mut bus = Bus::new(&robot, false);
+    start_driver(&mut stack, driver, &robot);
+    let ready = stack.dir.path().join("planner.ready");
+    stack.start(
+        "planner",
+        Path::new(STAIR),
+        &[
+            "node".into(),
+            "planner".into(),
+            "--lcm-url".into(),
+            URL.into(),
+            "--ready-file".into(),
+            ready.display().to_string(),
+        ],
+    );
+    let timeout = PLAN_TIMEOUT_S.to_string();
+    start_executive(&mut stack, &["--plan-timeout", &timeout]);
+    let mut camera = Camera::start(&bus);
+    bus.wait_log(
+        &mut stack,
+        "executive",
+        EXECUTIVE_READY,
+        Duration::from_secs(60),
+    );
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !ready.exists() {
+        stack.check_alive();
+        assert!(Instant::now() < deadline, "the planner did not get ready");
+        bus.pump(Duration::from_millis(50));
+    }
+
+    let request_id = 43;
+    bus.lcm
+        .publish(
+            &StackChannels::default().pick_request,
+            &pick_request(request_id),
+        )
+        .unwrap();
+    let locate = bus.wait_for(
+        &mut stack,
+        Duration::from_secs(120),
+        "locate_request_t (the views taken)",
+        |e| match e {
+            Event::Locate(r) if r.request_id == request_id => Some(r.clone()),
+            _ => None,
+        },
+    );
+    let status = stack.kill("planner");
+    assert!(!status.success(), "the planner was killed: {status}");
+    let killed_at = Instant::now();
+    bus.answer(&locate);
+    let result = bus.wait_for(
+        &mut stack,
+        Duration::from_secs_f64(PLAN_TIMEOUT_S + 60.0),
+        "pick_result_t",
+        |e| match e {
+            Event::Result(r) if r.request_id == request_id => Some(r.clone()),
+            _ => None,
+        },
+    );
+    let after = killed_at.elapsed().as_secs_f64();
+    camera.finish();
+    eprintln!(
+        "pick result {after:.1} s after the planner was killed: outcome {} ({})",
+        result.outcome, result.message
+    );
+    assert_eq!(
+        result.outcome,
+        pick_result_t::OUTCOME_TIMED_OUT,
+        "expected the timeout outcome, got: {}",
+        result.message
+    );
+    assert!(
+        result.message.contains("planner") && result.message.contains("plan_result_t"),
+        "the result names the planner and what it did not send: {}",
+        result.message
+    );
+    // The plan timeout, then the way home (a few seconds of arm motion),
+    // not the 60 s the test would wait.
+    assert!(
+        after >= PLAN_TIMEOUT_S - 0.5,
+        "answered {after:.1} s after the kill, before the plan timeout"
+    );
+    assert!(
+        after < PLAN_TIMEOUT_S + 20.0,
+        "answered {after:.1} s after the kill"
+    );
+    // The executive was not taken down with the planner, and left the arm
+    // at rest, at home, unfaulted.
+    stack.check_alive();
+    let rest = bus.wait_for(
+        &mut stack,
+        Duration::from_secs(5),
+        "an arm_status_t after the result",
+        |e| match e {
+            Event::Status(s) => Some(s.clone()),
+            _ => None,
+        },
+    );
+    assert_ne!(rest.state, arm_status_t::STATE_FAULT, "{rest:?}");
+    assert!(
+        max_diff(&rest.positions, &home) < 1e-6,
+        "the arm went home: {:?}",
+        rest.positions
+    );
+    assert!(
+        !bus.events.iter().any(|e| matches!(e, Event::Plan(_))),
+        "no plan came from the killed planner"
     );
 }

@@ -38,6 +38,24 @@ pub struct ExecutiveArgs {
     /// Hypotheses tried after a failed grasp.
     #[arg(long, default_value_t = 1)]
     pub retries: usize,
+    /// Seconds to wait for a camera image at a viewpoint (default 10).
+    #[arg(long)]
+    pub image_timeout: Option<f64>,
+    /// Seconds to wait for the locator's hypotheses (default 20).
+    #[arg(long)]
+    pub locate_timeout: Option<f64>,
+    /// Seconds to wait for the planner's answer (default 30).
+    #[arg(long)]
+    pub plan_timeout: Option<f64>,
+}
+
+/// A timeout flag's value: finite seconds > 0.
+fn seconds(value: Option<f64>, flag: &str, default: Duration) -> Result<Duration> {
+    match value {
+        None => Ok(default),
+        Some(s) if s.is_finite() && s > 0.0 => Ok(Duration::from_secs_f64(s)),
+        Some(s) => bail!("{flag} {s}: expected a finite number of seconds > 0"),
+    }
 }
 
 fn parse_point(s: &str, what: &str) -> Result<Point3<f64>> {
@@ -70,6 +88,9 @@ pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
     if let Some(p) = &args.look_at {
         cfg.look_at = parse_point(p, "--look-at")?;
     }
+    cfg.image_timeout = seconds(args.image_timeout, "--image-timeout", cfg.image_timeout)?;
+    cfg.locate_timeout = seconds(args.locate_timeout, "--locate-timeout", cfg.locate_timeout)?;
+    cfg.plan_timeout = seconds(args.plan_timeout, "--plan-timeout", cfg.plan_timeout)?;
     let lcm = Lcm::new(&url)?;
     let stop = launch::stop_flag();
     let stats = nodes::executive::run_executive(&lcm, cfg, stop)?;
