@@ -465,8 +465,9 @@ impl Planner {
     }
 
     /// PRM from `start` to `goal`: the waypoints and the hand opening at
-    /// each (constant unless the opening is planned).
-    fn transit(
+    /// each (constant unless the opening is planned). The first call builds
+    /// the roadmap, later ones reuse it (public for the PRM benchmark).
+    pub fn transit(
         &mut self,
         start: &[f64],
         goal: &[f64],
