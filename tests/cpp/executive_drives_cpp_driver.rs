@@ -8,7 +8,8 @@
 //!   one grasp point on the table. The arm must reach both viewpoints, run the
 //!   planner's transit, approach and lift without a fault, close the hand, and,
 //!   since there is no object, the pick must fail as "not caught" naming the
-//!   finger opening;
+//!   finger opening; one camera image in ten is lost on the way, and the
+//!   pick still completes;
 //! - a trajectory outside the joint limits, published straight to the driver,
 //!   faults it with the reason; the executive answers the next pick request
 //!   with that fault instead of moving the arm;
@@ -510,18 +511,22 @@ type Shots = Arc<Mutex<Vec<(i64, Vec<f64>)>>>;
 
 /// The wrist camera: every ~66 ms an RGB image stamped with the newest
 /// status's time and carrying the camera model at that status's positions.
+/// With `drop_every` n, every n-th image is taken but never sent (a lossy
+/// link); `dropped` counts them.
 struct Camera {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<Result<(), String>>>,
     shots: Shots,
+    dropped: Arc<Mutex<usize>>,
 }
 
 impl Camera {
-    fn start(bus: &Bus) -> Self {
+    fn start(bus: &Bus, drop_every: Option<usize>) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
         let shots = Arc::new(Mutex::new(Vec::new()));
+        let dropped = Arc::new(Mutex::new(0));
         let (lcm, latest, robot) = (bus.lcm.clone(), bus.latest.clone(), bus.robot.clone());
-        let (stop2, shots2) = (stop.clone(), shots.clone());
+        let (stop2, shots2, dropped2) = (stop.clone(), shots.clone(), dropped.clone());
         let thread = std::thread::spawn(move || -> Result<(), String> {
             let cam_cfg = robot
                 .config()
@@ -542,6 +547,7 @@ impl Camera {
                 }
             }
             let mut last_utime = i64::MIN;
+            let mut taken = 0usize;
             while !stop2.load(Ordering::Relaxed) {
                 std::thread::sleep(Duration::from_millis(66));
                 let Some(s) = latest.lock().unwrap().clone() else {
@@ -565,6 +571,11 @@ impl Camera {
                     num_bytes: data.len() as i32,
                     data: data.clone(),
                 };
+                taken += 1;
+                if drop_every.is_some_and(|n| taken % n == 0) {
+                    *dropped2.lock().unwrap() += 1;
+                    continue;
+                }
                 lcm.publish(&cam_cfg.channel, &img)
                     .map_err(|e| format!("publishing an image: {e}"))?;
                 shots2.lock().unwrap().push((s.utime, s.positions));
@@ -575,6 +586,7 @@ impl Camera {
             stop,
             thread: Some(thread),
             shots,
+            dropped,
         }
     }
 
@@ -718,7 +730,8 @@ fn pick_with_the_cpp_driver(driver: &Path) {
     );
     assert_eq!(first.joint_names, robot.joint_names());
     assert!(max_diff(&first.positions, &home) < TOL, "{first:?}");
-    let mut camera = Camera::start(&bus);
+    // One image in ten lost on the way: the executive waits for the next.
+    let mut camera = Camera::start(&bus, Some(10));
     // The viewpoints the executive computes for itself (same code, same
     // configuration, deterministic IK).
     let viewpoints = wrist_viewpoints(&robot, &ExecutiveConfig::default(), "wrist").unwrap();
@@ -820,6 +833,12 @@ fn pick_with_the_cpp_driver(driver: &Path) {
     assert_eq!(loc.request_id, request_id);
     assert_eq!(loc.cameras, ["wrist", "wrist"]);
     let shots = camera.shots.lock().unwrap().clone();
+    let dropped = *camera.dropped.lock().unwrap();
+    assert!(
+        dropped >= 1 && dropped * 9 <= shots.len() + 9,
+        "one image in ten dropped: {dropped} dropped, {} sent",
+        shots.len()
+    );
     for (k, utime) in loc.image_utimes.iter().enumerate() {
         let (_, q) = shots
             .iter()
@@ -1161,7 +1180,7 @@ fn planner_killed(driver: &Path) {
     );
     let timeout = PLAN_TIMEOUT_S.to_string();
     start_executive(&mut stack, &["--plan-timeout", &timeout]);
-    let mut camera = Camera::start(&bus);
+    let mut camera = Camera::start(&bus, None);
     bus.wait_log(
         &mut stack,
         "executive",
