@@ -283,3 +283,26 @@ fn katana_in_clutter_can_plan_its_opening_as_a_sixth_dimension() {
     }
     assert!((plan.transit_openings.last().unwrap() - plan.opening).abs() < 1e-9);
 }
+
+/// A changed scene (a rack put on the table): the old roadmap, whose edges
+/// were checked against the old scene, is dropped, and the next plan is
+/// built and checked against the new one.
+#[test]
+fn a_new_scene_rebuilds_the_roadmap_and_plans_around_it() {
+    let mut p = planner("stair2", "table", PlannerOptions::default());
+    let home = p.robot().config().driver.home.clone();
+    let (x0, y0) = scenes::work_centre(p.robot());
+    let point = Point3::new(x0 + 0.02, y0 + 0.05, 0.12);
+    p.plan_pick(&home, &point, 0.0).unwrap();
+    assert!(p.roadmap_size() > 0);
+    let robot = p.robot().clone();
+    let rack = scenes::world(&robot, "dishwasher", p.options().margin).unwrap();
+    let obstacles = rack.obstacles().len();
+    p.set_world(rack);
+    assert_eq!(p.roadmap_size(), 0, "the old roadmap is gone");
+    assert_eq!(p.world().obstacles().len(), obstacles);
+    let plan = p.plan_pick(&home, &point, 0.0).unwrap();
+    assert!(p.roadmap_size() > 0, "a new roadmap in the rack");
+    assert_executable(&p, &plan.transit, plan.opening, true);
+    assert_executable(&p, &plan.approach, plan.opening, true);
+}
