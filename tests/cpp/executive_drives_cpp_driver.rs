@@ -572,7 +572,7 @@ impl Camera {
                     data: data.clone(),
                 };
                 taken += 1;
-                if drop_every.is_some_and(|n| taken % n == 0) {
+                if drop_every.is_some_and(|n| taken.is_multiple_of(n)) {
                     *dropped2.lock().unwrap() += 1;
                     continue;
                 }
