@@ -139,6 +139,8 @@ pub struct RunSummary {
     pub trajectories: u64,
     pub rejected: u64,
     pub gripper_commands: u64,
+    /// Commands that could not be decoded (logged and ignored).
+    pub malformed: u64,
     pub snapshots: u64,
     /// Camera frames rendered (each camera's images count once).
     pub frames: u64,
@@ -347,30 +349,36 @@ impl<'a> SimNode<'a> {
     /// Takes whatever commands have arrived.
     pub fn poll(&mut self) -> Result<(), SimError> {
         while self.lcm.handle_timeout(Duration::ZERO)? {}
+        // Bytes that do not decode carry no command, and need not come from
+        // the arm's commander at all (any program may publish on a channel):
+        // they are logged and ignored, and the arm goes on with what it was
+        // doing. A trajectory that decodes but is invalid faults the arm.
         while let Some(r) = self.trajectories.try_recv() {
-            self.summary.trajectories += 1;
-            let outcome = match r {
-                Ok(m) => self.sim.command_trajectory(&m.message).map_err(|_| ()),
-                Err(e) => {
-                    // A driver cannot execute what it cannot read: stop.
-                    let msg = format!("malformed joint_trajectory_t: {e}");
-                    self.sim.fault(msg);
-                    Err(())
+            match r {
+                Ok(m) => {
+                    self.summary.trajectories += 1;
+                    if self.sim.command_trajectory(&m.message).is_err() {
+                        self.summary.rejected += 1;
+                    }
                 }
-            };
-            if outcome.is_err() {
-                self.summary.rejected += 1;
+                Err(e) => {
+                    self.summary.malformed += 1;
+                    tracing::warn!(error = %e, "ignoring a malformed joint_trajectory_t");
+                }
             }
         }
         while let Some(r) = self.grippers.try_recv() {
-            self.summary.gripper_commands += 1;
             match r {
                 Ok(m) => {
+                    self.summary.gripper_commands += 1;
                     if let Err(e) = self.sim.command_gripper(&m.message) {
                         tracing::warn!(error = %e, "gripper command refused");
                     }
                 }
-                Err(e) => tracing::warn!(error = %e, "malformed gripper_command_t"),
+                Err(e) => {
+                    self.summary.malformed += 1;
+                    tracing::warn!(error = %e, "ignoring a malformed gripper_command_t");
+                }
             }
         }
         Ok(())

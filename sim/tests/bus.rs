@@ -110,27 +110,57 @@ fn serves_status_ground_truth_and_executes_commands_over_lcm() {
 }
 
 #[test]
-fn malformed_and_invalid_trajectories_fault_the_arm() {
+fn malformed_commands_are_ignored_and_invalid_trajectories_fault_the_arm() {
     let lcm = Lcm::new("memq://").unwrap();
     let sim = new_sim("stair1", objects::ObjectClass::Eraser);
     let ch = sim.robot().config().channels.clone();
+    let robot = sim.robot().clone();
     let status = lcm.subscribe::<arm_status_t>(&ch.arm_status, 1000).unwrap();
     let mut node = SimNode::new(sim, &lcm, options(0.0)).unwrap();
+    step_for(&mut node, 0.1);
+    drain(&lcm);
+    let start = std::iter::from_fn(|| status.try_recv())
+        .last()
+        .unwrap()
+        .unwrap()
+        .message;
+    // A motion under way, then bytes that are no command on both command
+    // channels, and a valid message of another type (wrong fingerprint).
+    let mut to = start.positions.clone();
+    to[0] -= 0.3;
+    let traj = straight_line(&robot, 8, 0, &start.positions, &to, 1.0, 5);
+    lcm.publish(&ch.joint_trajectory, &traj).unwrap();
+    step_for(&mut node, 0.2);
     lcm.publish_raw(&ch.joint_trajectory, b"not a trajectory")
         .unwrap();
+    lcm.publish_raw(&ch.gripper_command, &[0xff; 3]).unwrap();
+    lcm.publish(&ch.joint_trajectory, &start).unwrap();
     step_for(&mut node, 0.1);
     drain(&lcm);
     let s = std::iter::from_fn(|| status.try_recv())
         .last()
         .unwrap()
         .unwrap();
-    assert_eq!(s.message.state, arm_status_t::STATE_FAULT);
-    assert!(
-        s.message.fault_message.contains("malformed"),
+    assert_eq!(
+        s.message.state,
+        arm_status_t::STATE_MOVING,
         "{}",
         s.message.fault_message
     );
+    assert_eq!(s.message.plan_id, 8);
+    assert_eq!(node.summary().malformed, 3);
+    assert_eq!(node.summary().rejected, 0);
+    // ... and the motion finishes where it was going.
+    step_for(&mut node, 1.5);
+    drain(&lcm);
+    let s = std::iter::from_fn(|| status.try_recv())
+        .last()
+        .unwrap()
+        .unwrap();
+    assert_eq!(s.message.state, arm_status_t::STATE_DONE);
+    assert!((s.message.positions[0] - to[0]).abs() < 0.01);
 
+    // A trajectory that decodes but cannot be executed faults the arm.
     let mut bad = joint_trajectory_t {
         robot: "stair1".into(),
         plan_id: 3,
@@ -152,7 +182,8 @@ fn malformed_and_invalid_trajectories_fault_the_arm() {
         "{}",
         s.message.fault_message
     );
-    assert_eq!(node.summary().rejected, 2);
+    assert_eq!(node.summary().rejected, 1);
+    assert_eq!(node.summary().trajectories, 2);
 }
 
 #[test]

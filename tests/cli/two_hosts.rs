@@ -11,23 +11,22 @@
 //! business (issue 5); this test asserts that every process took part and
 //! the pick ended in a result that is not a timeout.
 
-use std::fs::File;
+mod common;
+
 use std::os::unix::process::CommandExt;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
+use common::stack::{pick_request, rerun_in_netns, start_stair1_stack, wait_until, Killed, Procs};
 use kinematics::Robot;
 use lcm::Lcm;
-use lcmtypes::stair::{arm_status_t, grasp_candidates_t, image_t, pick_request_t, pick_result_t};
+use lcmtypes::stair::{arm_status_t, grasp_candidates_t, image_t, pick_result_t};
 use nodes::executive::StackChannels;
 
-const STAIR: &str = env!("CARGO_BIN_EXE_stair");
 /// Multicast must cross one router hop: the veth link.
 const URL: &str = "udpm://239.255.76.67:7667?ttl=1&recv_buf_size=2097152";
 const CASE: &str = "a_pick_is_served_across_two_namespaces_joined_by_a_veth_pair";
 const CASE_ENV: &str = "STAIR_TEST_TWO_HOSTS_CASE";
-const RUN_LIMIT: Duration = Duration::from_secs(400);
 const CANDIDATES: &str = "GRASP_CANDIDATES";
 
 #[test]
@@ -37,53 +36,7 @@ fn a_pick_is_served_across_two_namespaces_joined_by_a_veth_pair() {
         two_hosts();
         return;
     }
-    let dir = tempfile::tempdir().unwrap();
-    let (out, err) = (dir.path().join("stdout"), dir.path().join("stderr"));
-    let mut child = Killed(Some(
-        Command::new(STAIR)
-            .args(["netns", "--"])
-            .arg(std::env::current_exe().unwrap())
-            .args([CASE, "--exact", "--nocapture", "--test-threads=1"])
-            .env(CASE_ENV, "1")
-            .stdin(Stdio::null())
-            .stdout(File::create(&out).unwrap())
-            .stderr(File::create(&err).unwrap())
-            .process_group(0)
-            .spawn()
-            .expect("starting stair netns"),
-    ));
-    let started = Instant::now();
-    let status = loop {
-        if let Some(s) = child.0.as_mut().unwrap().try_wait().unwrap() {
-            child.0 = None;
-            break Some(s);
-        }
-        if started.elapsed() > RUN_LIMIT {
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    drop(child);
-    let stdout = std::fs::read_to_string(&out).unwrap_or_default();
-    let stderr = std::fs::read_to_string(&err).unwrap_or_default();
-    eprintln!("--- in the first namespace, stdout\n{stdout}\n--- stderr\n{stderr}");
-    let status =
-        status.unwrap_or_else(|| panic!("not finished within {} s (killed)", RUN_LIMIT.as_secs()));
-    assert!(status.success(), "failed in its namespace ({status})");
-    assert!(stdout.contains("test result: ok. 1 passed"), "{stdout}");
-}
-
-/// A child killed with its process group when dropped.
-struct Killed(Option<Child>);
-
-impl Drop for Killed {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.0.take() {
-            // SAFETY: kill(2) on our own child's process group.
-            unsafe { libc::kill(-(c.id() as i32), libc::SIGKILL) };
-            let _ = c.wait();
-        }
-    }
+    rerun_in_netns(CASE, CASE_ENV, Duration::from_secs(400));
 }
 
 /// Runs a setup command, failing with its output.
@@ -94,86 +47,6 @@ fn sh(cmd: &str) {
         "{cmd}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-}
-
-/// The processes, each logging to a file, printed when the test fails.
-struct Procs {
-    dir: tempfile::TempDir,
-    running: Vec<(&'static str, Killed)>,
-}
-
-impl Procs {
-    fn log(&self, name: &str) -> String {
-        std::fs::read_to_string(self.dir.path().join(format!("{name}.log"))).unwrap_or_default()
-    }
-
-    /// `stair ARGS` in this namespace, or in the one of process `netns_of`.
-    fn start(&mut self, name: &'static str, netns_of: Option<u32>, args: &[&str]) {
-        let log = File::create(self.dir.path().join(format!("{name}.log"))).unwrap();
-        let mut cmd = match netns_of {
-            Some(pid) => {
-                let mut c = Command::new("nsenter");
-                c.arg(format!("--net=/proc/{pid}/ns/net")).arg(STAIR);
-                c
-            }
-            None => Command::new(STAIR),
-        };
-        let child = cmd
-            .args(args)
-            .env("LCM_DEFAULT_URL", URL)
-            .env("STAIR_IN_NETNS", "1")
-            .env("STAIR_LOG", "info")
-            .env("RUST_LIB_BACKTRACE", "0")
-            .stdin(Stdio::null())
-            .stdout(log.try_clone().unwrap())
-            .stderr(log)
-            .process_group(0)
-            .spawn()
-            .unwrap_or_else(|e| panic!("starting {name}: {e}"));
-        self.running.push((name, Killed(Some(child))));
-    }
-
-    fn check_alive(&mut self) {
-        let mut exited = None;
-        for (name, k) in &mut self.running {
-            if let Some(s) = k.0.as_mut().and_then(|c| c.try_wait().unwrap()) {
-                k.0 = None;
-                exited = Some((*name, s));
-                break;
-            }
-        }
-        if let Some((name, s)) = exited {
-            panic!("{name} exited early ({s}):\n{}", self.log(name));
-        }
-    }
-}
-
-impl Drop for Procs {
-    fn drop(&mut self) {
-        if std::thread::panicking() {
-            for (name, _) in &self.running {
-                eprintln!("--- {name}\n{}", self.log(name));
-            }
-        }
-    }
-}
-
-fn wait_until(
-    procs: &mut Procs,
-    what: &str,
-    limit: Duration,
-    mut done: impl FnMut(&Procs) -> bool,
-) {
-    let deadline = Instant::now() + limit;
-    while !done(procs) {
-        procs.check_alive();
-        assert!(Instant::now() < deadline, "{what} within {limit:?}");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
-fn model_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/models/default.json")
 }
 
 fn two_hosts() {
@@ -223,93 +96,9 @@ fn two_hosts() {
         .subscribe::<pick_result_t>(&stack.pick_result, 8)
         .unwrap();
 
-    let mut procs = Procs {
-        dir: tempfile::tempdir().unwrap(),
-        running: Vec::new(),
-    };
-    let ready = |n: &str| procs.dir.path().join(format!("{n}.ready"));
-    let (detector_ready, locator_ready, planner_ready) =
-        (ready("detector"), ready("locator"), ready("planner"));
-    let model = model_path();
-    let xy = sim::world::default_object_xy(&robot);
-    let look_at = format!("{},{},{}", xy[0], xy[1], robot.config().table.top_z + 0.03);
-    // Robot side.
-    procs.start(
-        "sim",
-        Some(b),
-        &[
-            "sim",
-            "--robot",
-            "stair1",
-            "--object",
-            "mug",
-            "--seed",
-            "0",
-            "--lcm-url",
-            URL,
-        ],
-    );
-    procs.start(
-        "detector",
-        Some(b),
-        &[
-            "node",
-            "detector",
-            "--model",
-            model.to_str().unwrap(),
-            "--image-channel",
-            &cam.channel,
-            "--candidates-channel",
-            CANDIDATES,
-            "--lcm-url",
-            URL,
-            "--ready-file",
-            detector_ready.to_str().unwrap(),
-        ],
-    );
-    // Planning side, with the test.
-    procs.start(
-        "locator",
-        None,
-        &[
-            "node",
-            "locator",
-            "--lcm-url",
-            URL,
-            "--ready-file",
-            locator_ready.to_str().unwrap(),
-        ],
-    );
-    procs.start(
-        "planner",
-        None,
-        &[
-            "node",
-            "planner",
-            "--lcm-url",
-            URL,
-            "--ready-file",
-            planner_ready.to_str().unwrap(),
-        ],
-    );
-    procs.start(
-        "executive",
-        None,
-        &[
-            "node",
-            "executive",
-            "--robot",
-            "stair1",
-            "--lcm-url",
-            URL,
-            "--look-at",
-            &look_at,
-            "--hold",
-            "1",
-            "--retries",
-            "0",
-        ],
-    );
+    // The robot's side in B, the planning side here, with the test.
+    let mut procs = Procs::new(URL);
+    start_stair1_stack(&mut procs, Some(b), CANDIDATES);
     let mut statuses = Vec::new();
     wait_until(
         &mut procs,
@@ -321,35 +110,10 @@ fn two_hosts() {
             !statuses.is_empty()
         },
     );
-    for f in [&detector_ready, &locator_ready, &planner_ready] {
-        wait_until(
-            &mut procs,
-            &format!("{}", f.display()),
-            Duration::from_secs(60),
-            |_| f.exists(),
-        );
-    }
-    wait_until(
-        &mut procs,
-        "the executive serving",
-        Duration::from_secs(60),
-        |p| p.log("executive").contains("serving pick requests"),
-    );
 
     let request_id = 77;
-    lcm.publish(
-        &stack.pick_request,
-        &pick_request_t {
-            utime: std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .unwrap()
-                .as_micros() as i64,
-            request_id,
-            robot: "stair1".into(),
-            object_class: String::new(),
-        },
-    )
-    .unwrap();
+    lcm.publish(&stack.pick_request, &pick_request(request_id, "stair1"))
+        .unwrap();
     let (mut n_images, mut n_candidates, mut result) = (0, 0, None);
     wait_until(
         &mut procs,

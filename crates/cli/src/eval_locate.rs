@@ -28,6 +28,9 @@ pub struct EvalLocateArgs {
     /// detector's: separates the locator's error from the detector's.
     #[arg(long)]
     oracle: bool,
+    /// Detect with each scene's class-specific model (Sec. 6.4).
+    #[arg(long)]
+    class_specific: bool,
 }
 
 /// Distance from `p` to the segment [a, b].
@@ -88,7 +91,8 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
                     })
                     .collect()
             } else {
-                detector::detect(&mut ex, &models, None, &rendered.rgb, 0.1)?.candidates
+                let model_class = args.class_specific.then_some(class.as_str());
+                detector::detect(&mut ex, &models, model_class, &rendered.rgb, 0.1)?.candidates
             };
             views.push(locate::View {
                 name: format!("scene{k}/view{v}"),

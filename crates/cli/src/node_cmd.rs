@@ -45,6 +45,10 @@ pub struct DetectorArgs {
     /// Use this object class's model if the model file has one (Sec. 6.4).
     #[arg(long)]
     class: Option<String>,
+    /// Pick requests naming an object class switch to that class's model
+    /// until the next request (one with no class: back to --class).
+    #[arg(long, default_value = "PICK_REQUEST")]
+    pick_request_channel: String,
     /// Create this file once subscribed, so scripts know when to publish.
     #[arg(long)]
     ready_file: Option<PathBuf>,
@@ -74,6 +78,7 @@ fn detector(args: &DetectorArgs) -> Result<()> {
         candidates_channel: args.candidates_channel.clone(),
         threshold: args.threshold,
         object_class: args.class.clone(),
+        pick_request_channel: Some(nodes::executive::regex_quote(&args.pick_request_channel)),
         ready_file: args.ready_file.clone(),
         max_images: args.max_images,
         ..Default::default()

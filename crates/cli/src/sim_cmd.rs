@@ -3,7 +3,6 @@
 //! `stair bench sim`: its speed.
 
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
@@ -138,10 +137,11 @@ pub fn run(a: &SimArgs) -> Result<()> {
         ..NodeOptions::default()
     };
     let mut node = SimNode::new(sim, &lcm, node_options)?;
-    let stop = AtomicBool::new(false);
-    let s = node.run(&stop)?;
+    // SIGTERM (the launcher's stop) and Ctrl-C end the run at a step
+    // boundary: the frame being rendered is published and the summary printed.
+    let s = node.run(crate::launch::stop_flag())?;
     eprintln!(
-        "simulated {:.2} s in {:.2} s wall ({:.1}x real time): {} steps, {} messages published ({} dropped), {} trajectories ({} rejected), {} gripper commands, {} snapshots, {} camera frames ({} skipped while rendering)",
+        "simulated {:.2} s in {:.2} s wall ({:.1}x real time): {} steps, {} messages published ({} dropped), {} trajectories ({} rejected), {} gripper commands, {} malformed commands ignored, {} snapshots, {} camera frames ({} skipped while rendering)",
         s.sim_time,
         s.wall_time,
         s.sim_time / s.wall_time.max(1e-9),
@@ -151,6 +151,7 @@ pub fn run(a: &SimArgs) -> Result<()> {
         s.trajectories,
         s.rejected,
         s.gripper_commands,
+        s.malformed,
         s.snapshots,
         s.frames,
         s.frames_skipped

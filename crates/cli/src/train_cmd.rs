@@ -31,6 +31,14 @@ pub struct TrainArgs {
     /// then balances them 1:1 (more gives the fit more varied negatives).
     #[arg(long, default_value_t = 3)]
     negatives_per_image: usize,
+    /// Negatives fitted per positive (the model's probabilities stay
+    /// balanced-prior whatever the ratio; more gives more varied negatives).
+    #[arg(long, default_value_t = 1.0)]
+    negative_ratio: f64,
+    /// Fit on the filter energies as they are, without the log compression
+    /// (see `learn::Standardizer`) that is the default.
+    #[arg(long)]
+    raw_energies: bool,
 }
 
 #[derive(clap::Args)]
@@ -128,7 +136,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         &args.data,
         &fit,
         detector::DEFAULT_PATCH,
-        3,
+        args.negatives_per_image,
         args.seed,
         |n| {
             if n % 250 == 0 || n == total {
@@ -161,6 +169,8 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             seed: args.seed,
             class_filter: (!args.classes.is_empty()).then(|| args.classes.clone()),
             per_class: args.per_class,
+            log_features: !args.raw_energies,
+            negatives_per_positive: Some(args.negative_ratio),
             ..Default::default()
         },
         ..Default::default()
@@ -183,9 +193,15 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         println!("no held-out images (--holdout 0)");
         return Ok(());
     }
-    println!("held-out: {} images", held.len());
+    println!("held-out: {} images, the general model", held.len());
     let scores = detector::score(&args.data, &held, detector::DEFAULT_PATCH, &models, false)?;
-    print_metrics(&scores)
+    print_metrics(&scores)?;
+    if args.per_class {
+        println!("held-out: each image's class-specific model");
+        let scores = detector::score(&args.data, &held, detector::DEFAULT_PATCH, &models, true)?;
+        print_metrics(&scores)?;
+    }
+    Ok(())
 }
 
 pub fn eval(args: &EvalArgs) -> Result<()> {

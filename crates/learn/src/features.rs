@@ -97,16 +97,34 @@ pub(crate) fn check_row_finite(values: &[f64], row: usize) -> Result<()> {
     }
 }
 
-/// Per-dimension standardisation `z = (x - mean) / std`, fitted on the
+/// Per-dimension standardisation `z = (c(x) - mean) / std`, fitted on the
 /// training rows and stored with the model so prediction applies exactly the
 /// same map. A dimension that is constant on the training set has `std = 0`
 /// and standardises to 0: it carries no information for the fit, and its
 /// weight stays exactly 0.
+///
+/// `c` is the identity, or with `log_scale` the log compression
+/// `c(x) = sign(x) ln(1 + |x| / s)`: the filter energies of Sec. 3.3 span
+/// several orders of magnitude between flat and textured patches, and a
+/// linear model on the raw energies is dominated by the few largest ones.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Standardizer {
     pub mean: Vec<f64>,
     pub std: Vec<f64>,
+    /// Per-dimension scale `s` of the log compression (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub log_scale: Option<Vec<f64>>,
+}
+
+/// Where the log compression bends, as a fraction of a dimension's mean
+/// magnitude on the training rows: values well below it are near-linear,
+/// values above it logarithmic.
+pub const LOG_SCALE_FRACTION: f64 = 0.01;
+
+#[inline]
+fn compress(x: f64, scale: f64) -> f64 {
+    (x.abs() / scale).ln_1p().copysign(x)
 }
 
 impl Standardizer {
@@ -115,6 +133,12 @@ impl Standardizer {
     /// standard deviation. Errors on a non-finite value, naming its row in
     /// `x`, and on an empty row set.
     pub fn fit(x: Features<'_>, rows: Option<&[usize]>) -> Result<Self> {
+        Self::fit_with(x, rows, false)
+    }
+
+    /// As [`Standardizer::fit`], with the log compression when `log` is set
+    /// (its scale from the same rows, [`LOG_SCALE_FRACTION`]).
+    pub fn fit_with(x: Features<'_>, rows: Option<&[usize]>, log: bool) -> Result<Self> {
         let d = x.cols();
         let all: Vec<usize>;
         let rows = match rows {
@@ -130,6 +154,36 @@ impl Standardizer {
             });
         }
         check_rows(rows, x.rows())?;
+        let log_scale = if log {
+            let mut magnitude = vec![0.0; d];
+            for &r in rows {
+                let v = x.row(r);
+                check_row_finite(v, r)?;
+                for j in 0..d {
+                    magnitude[j] += v[j].abs();
+                }
+            }
+            Some(
+                magnitude
+                    .iter()
+                    .map(|m| {
+                        let s = LOG_SCALE_FRACTION * m / rows.len() as f64;
+                        // An all-zero dimension: any scale, it standardises to 0.
+                        if s.is_normal() {
+                            s
+                        } else {
+                            1.0
+                        }
+                    })
+                    .collect::<Vec<f64>>(),
+            )
+        } else {
+            None
+        };
+        let c = |j: usize, v: f64| match &log_scale {
+            Some(s) => compress(v, s[j]),
+            None => v,
+        };
         let mut sum = vec![0.0; d];
         let mut min = vec![f64::INFINITY; d];
         let mut max = vec![f64::NEG_INFINITY; d];
@@ -137,9 +191,10 @@ impl Standardizer {
             let v = x.row(r);
             check_row_finite(v, r)?;
             for j in 0..d {
-                sum[j] += v[j];
-                min[j] = min[j].min(v[j]);
-                max[j] = max[j].max(v[j]);
+                let v = c(j, v[j]);
+                sum[j] += v;
+                min[j] = min[j].min(v);
+                max[j] = max[j].max(v);
             }
         }
         let n = rows.len() as f64;
@@ -148,7 +203,7 @@ impl Standardizer {
         for &r in rows {
             let v = x.row(r);
             for j in 0..d {
-                let e = v[j] - mean[j];
+                let e = c(j, v[j]) - mean[j];
                 ss[j] += e * e;
             }
         }
@@ -164,7 +219,11 @@ impl Standardizer {
                 }
             })
             .collect();
-        Ok(Self { mean, std })
+        Ok(Self {
+            mean,
+            std,
+            log_scale,
+        })
     }
 
     pub fn dims(&self) -> usize {
@@ -180,6 +239,10 @@ impl Standardizer {
     #[inline]
     pub fn z(&self, j: usize, x: f64) -> f64 {
         if self.std[j] > 0.0 {
+            let x = match &self.log_scale {
+                Some(s) => compress(x, s[j]),
+                None => x,
+            };
             (x - self.mean[j]) / self.std[j]
         } else {
             0.0

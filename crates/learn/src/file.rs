@@ -58,6 +58,13 @@ fn check_model(prefix: &str, m: &GraspModel, dims: usize) -> Result<(), Kind> {
             "a value >= 0",
         ));
     }
+    if let Some(scale) = &s.log_scale {
+        let key = format!("{prefix}.standardization.log_scale");
+        check_vec(&key, scale, dims)?;
+        if let Some(i) = scale.iter().position(|&v| v <= 0.0) {
+            return Err(mismatch(format!("{key}[{i}]"), scale[i], "a value > 0"));
+        }
+    }
     check_vec(
         &format!("{prefix}.logistic.weights"),
         &m.logistic.weights,

@@ -108,8 +108,12 @@ impl LogisticModel {
         eta
     }
 
-    /// Coefficients on the raw (unstandardised) features: `η = b' + w'ᵀ x`.
-    pub fn raw_coefficients(&self, std: &Standardizer) -> (f64, Vec<f64>) {
+    /// Coefficients on the raw (unstandardised) features: `η = b' + w'ᵀ x`;
+    /// `None` when the standardisation compresses (then η is not linear in x).
+    pub fn raw_coefficients(&self, std: &Standardizer) -> Option<(f64, Vec<f64>)> {
+        if std.log_scale.is_some() {
+            return None;
+        }
         let mut bias = self.bias;
         let w = self
             .weights
@@ -125,7 +129,7 @@ impl LogisticModel {
                 }
             })
             .collect();
-        (bias, w)
+        Some((bias, w))
     }
 
     /// `P(z = 1 | x)` for every row of `x` (Eq. 2).

@@ -81,6 +81,10 @@ pub struct TrainingParams {
     pub class_filter: Option<Vec<String>>,
     /// Also train one model per class.
     pub per_class: bool,
+    /// Log-compress the features before standardising them
+    /// ([`Standardizer`]); absent in files written before it existed.
+    #[serde(default)]
+    pub log_features: bool,
 }
 
 impl Default for TrainingParams {
@@ -92,6 +96,7 @@ impl Default for TrainingParams {
             seed: 0,
             class_filter: None,
             per_class: false,
+            log_features: false,
         }
     }
 }
@@ -398,12 +403,12 @@ fn train_one(
         "negatives sampled"
     );
     let started = std::time::Instant::now();
-    let standardization = Standardizer::fit(x, Some(&rows))?;
+    let standardization = Standardizer::fit_with(x, Some(&rows), params.log_features)?;
     tracing::debug!(
         secs = started.elapsed().as_secs_f64(),
         "standardisation fitted"
     );
-    let logistic = fit_logistic(
+    let mut logistic = fit_logistic(
         x,
         data.labels,
         &rows,
@@ -411,6 +416,12 @@ fn train_one(
         &params.logistic,
         cfg.threads,
     )?;
+    // Eq. 2's P is kept a balanced-prior probability (0.5 the balanced
+    // decision) whatever the ratio of negatives fitted: sampling the
+    // classes at different rates moves only a logistic model's intercept,
+    // by the log of the ratio (exactly zero at 1:1).
+    let (fit_pos, fit_neg) = (logistic.fit.positives, logistic.fit.negatives);
+    logistic.bias += (fit_neg as f64 / fit_pos as f64).ln();
     let orientation = match data.angles {
         None => None,
         Some(angles) => {

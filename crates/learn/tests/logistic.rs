@@ -161,7 +161,7 @@ fn recovers_known_theta_from_a_large_logistic_sample() {
         ..LogisticConfig::default()
     };
     let (s, m) = fit(&x, &y, 3, &cfg);
-    let (b, w) = m.raw_coefficients(&s);
+    let (b, w) = m.raw_coefficients(&s).expect("no compression");
     for j in 0..3 {
         assert!(
             (w[j] - theta[j]).abs() < 0.05,

@@ -383,3 +383,115 @@ fn probability_map_is_prediction_smoothed_with_the_model_sigma() {
     assert_eq!(map, expect);
     assert!(m.probability_map(None, f, rows, cols + 1).is_err());
 }
+
+#[test]
+fn log_compressed_models_predict_through_the_compression_and_round_trip() {
+    let s = class_set(600, 5, 1);
+    let mut cfg = config(3, false, None);
+    let plain = train(&data(&s), layout(5), "h", &cfg).unwrap();
+    assert!(plain.general.standardization.log_scale.is_none());
+    cfg.params.log_features = true;
+    let m = train(&data(&s), layout(5), "h", &cfg).unwrap();
+    let scale = m.general.standardization.log_scale.clone().unwrap();
+    assert_eq!(scale.len(), 5);
+    // Scales are the stated fraction of each dimension's mean magnitude.
+    for (j, &sj) in scale.iter().enumerate() {
+        let mean_abs = (0..s.labels.len())
+            .map(|i| s.x[i * 5 + j].abs())
+            .sum::<f64>()
+            / s.labels.len() as f64;
+        assert!(
+            sj > 0.0 && sj < mean_abs,
+            "dimension {j}: {sj} vs {mean_abs}"
+        );
+    }
+    // z goes through c(x) = sign(x) ln(1 + |x|/s) before standardising.
+    let st = &m.general.standardization;
+    for x in [-3.0f64, -0.01, 0.0, 0.2, 7.5] {
+        let c = (x.abs() / scale[1]).ln_1p().copysign(x);
+        let want = (c - st.mean[1]) / st.std[1];
+        assert!((st.z(1, x) - want).abs() < 1e-12, "x = {x}");
+    }
+    let f = Features::new(&s.x, s.labels.len(), s.d).unwrap();
+    let a = m.general.predict_proba(f).unwrap();
+    let b = plain.general.predict_proba(f).unwrap();
+    assert!(a.iter().zip(&b).any(|(x, y)| (x - y).abs() > 1e-6));
+    assert!(m.general.logistic.raw_coefficients(st).is_none());
+    // Round trip, bit for bit.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("log.json");
+    m.save(&path).unwrap();
+    let back = ModelSet::load(&path, &layout(5)).unwrap();
+    assert_eq!(back, m);
+    assert!(back.training.log_features);
+    let c = back.general.predict_proba(f).unwrap();
+    assert!(a.iter().zip(&c).all(|(x, y)| x.to_bits() == y.to_bits()));
+    // A bad scale is named.
+    let msg = load_edited(
+        &m,
+        |d| d["general"]["standardization"]["log_scale"][2] = 0.0.into(),
+        &layout(5),
+    );
+    assert!(
+        msg.contains("key `general.standardization.log_scale[2]`: found 0, expected a value > 0"),
+        "{msg}"
+    );
+    let msg = load_edited(
+        &m,
+        |d| {
+            d["general"]["standardization"]["log_scale"]
+                .as_array_mut()
+                .unwrap()
+                .pop();
+        },
+        &layout(5),
+    );
+    assert!(
+        msg.contains("key `general.standardization.log_scale`: found 4 entries, expected 5"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn fitting_more_negatives_per_positive_keeps_the_probabilities_balanced_prior() {
+    // Rare positives from a known model: 1:1 and 1:4 samples of the same
+    // data must give nearly the same intercept once the sampling ratio is
+    // corrected; uncorrected, 1:4 would sit ln 4 = 1.39 lower.
+    let (x, y) = common::logistic_data(40_000, &[1.5, -1.0], -3.0, &[0.0, 1.0], &[1.0, 2.0], 9);
+    let fit = |ratio: f64| {
+        let cfg = TrainConfig {
+            params: TrainingParams {
+                negatives_per_positive: Some(ratio),
+                ..TrainingParams::default()
+            },
+            sigma_patches: 1.0,
+            threads: 1,
+        };
+        let d = TrainingData {
+            features: Features::new(&x, y.len(), 2).unwrap(),
+            labels: &y,
+            angles: None,
+            classes: None,
+        };
+        train(&d, layout(2), "h", &cfg).unwrap().general
+    };
+    let (one, four) = (fit(1.0), fit(4.0));
+    assert_eq!(four.logistic.fit.negatives, 4 * four.logistic.fit.positives);
+    // On the raw features (each fit standardises on its own rows).
+    let (b1, w1) = one.logistic.raw_coefficients(&one.standardization).unwrap();
+    let (b4, w4) = four
+        .logistic
+        .raw_coefficients(&four.standardization)
+        .unwrap();
+    let shift = b4 - b1;
+    assert!(shift.abs() < 0.25, "intercepts differ by {shift}");
+    // The slopes are the data's, whatever the ratio.
+    for j in 0..2 {
+        assert!(
+            (w1[j] - w4[j]).abs() < 0.15 * w1[j].abs(),
+            "weight {j}: {} vs {}",
+            w1[j],
+            w4[j]
+        );
+    }
+}

@@ -5,7 +5,7 @@
 //! wrong, counted, and skipped; the node keeps running.
 
 use lcm::Lcm;
-use lcmtypes::stair::{grasp_candidate_t, grasp_candidates_t, image_t};
+use lcmtypes::stair::{grasp_candidate_t, grasp_candidates_t, image_t, pick_request_t};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -20,6 +20,12 @@ pub struct DetectorNodeConfig {
     pub threshold: f64,
     /// A class-specific model of the model file (Sec. 6.4), if any.
     pub object_class: Option<String>,
+    /// Channel (regex) of the executive's `pick_request_t`: a request that
+    /// names an object class switches the detector to that class's model
+    /// (Sec. 6.4) and stamps its id on the candidates, until the next
+    /// request; one with no class goes back to `object_class`. `None`:
+    /// requests are not followed.
+    pub pick_request_channel: Option<String>,
     /// Images waiting at most; a detector slower than the camera works on
     /// the newest ones (the oldest are dropped and counted).
     pub queue: usize,
@@ -38,6 +44,7 @@ impl Default for DetectorNodeConfig {
             candidates_channel: "GRASP_CANDIDATES".into(),
             threshold: 0.1,
             object_class: None,
+            pick_request_channel: Some("PICK_REQUEST".into()),
             queue: 4,
             poll: Duration::from_millis(50),
             ready_file: None,
@@ -344,6 +351,13 @@ pub fn run_detector(
         )));
     }
     let sub = lcm.subscribe::<image_t>(&cfg.image_channel, cfg.queue.max(1))?;
+    let requests = match &cfg.pick_request_channel {
+        Some(c) => Some(lcm.subscribe::<pick_request_t>(c, 16)?),
+        None => None,
+    };
+    // The settings in force: `cfg` with the latest request's class.
+    let mut active = cfg.clone();
+    let mut request_id = 0;
     if let Some(path) = &cfg.ready_file {
         std::fs::write(path, b"").map_err(|source| NodeError::ReadyFile {
             path: path.clone(),
@@ -361,7 +375,30 @@ pub fn run_detector(
     // The latest stereo depth image per camera.
     let mut depths: std::collections::HashMap<String, image_t> = Default::default();
     while !stop.load(Ordering::Relaxed) && cfg.max_images.is_none_or(|m| stats.images < m) {
-        let Some(item) = sub.recv_timeout(lcm, cfg.poll)? else {
+        let item = sub.recv_timeout(lcm, cfg.poll)?;
+        // Requests dispatched with (or before) this image apply to it.
+        for r in requests
+            .iter()
+            .flat_map(|r| std::iter::from_fn(|| r.try_recv()))
+        {
+            match r {
+                Ok(r) => {
+                    let class = r.message.object_class.trim();
+                    active.object_class = if class.is_empty() {
+                        cfg.object_class.clone()
+                    } else {
+                        Some(class.to_string())
+                    };
+                    request_id = r.message.request_id;
+                    tracing::info!(
+                        "detector node: pick request {request_id}: {} model",
+                        active.object_class.as_deref().unwrap_or("the general")
+                    );
+                }
+                Err(e) => tracing::error!("detector node: skipping a pick request: {e}"),
+            }
+        }
+        let Some(item) = item else {
             continue;
         };
         stats.images += 1;
@@ -380,8 +417,15 @@ pub fn run_detector(
             stats.images -= 1;
             continue;
         }
-        match detect_frame(&mut extractor, models, cfg, &img, depths.get(&img.camera)) {
-            Ok(out) => {
+        match detect_frame(
+            &mut extractor,
+            models,
+            &active,
+            &img,
+            depths.get(&img.camera),
+        ) {
+            Ok(mut out) => {
+                out.request_id = request_id;
                 lcm.publish(&cfg.candidates_channel, &out)?;
                 stats.published += 1;
                 tracing::debug!(

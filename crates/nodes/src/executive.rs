@@ -360,8 +360,11 @@ impl<'a> Executive<'a> {
     /// Takes every queued status, keeping the newest; waits up to `timeout`
     /// for one when none has been seen yet.
     fn refresh_status(&mut self, timeout: Duration) -> Result<&arm_status_t, StepFailure> {
-        while let Some(Ok(s)) = self.status.try_recv() {
-            self.last_status = Some(s.message);
+        while let Some(item) = self.status.try_recv() {
+            match item {
+                Ok(s) => self.last_status = Some(s.message),
+                Err(e) => malformed("arm_status_t", &e),
+            }
         }
         if self.last_status.is_none() {
             let deadline = Instant::now() + timeout;
@@ -374,7 +377,8 @@ impl<'a> Executive<'a> {
                         self.last_status = Some(s.message);
                         break;
                     }
-                    Ok(_) => {}
+                    Ok(Some(Err(e))) => malformed("arm_status_t", &e),
+                    Ok(None) => {}
                     Err(e) => return Err(fail(pick_result_t::OUTCOME_FAULT, e.to_string())),
                 }
             }
@@ -398,12 +402,15 @@ impl<'a> Executive<'a> {
         let deadline = Instant::now() + timeout;
         loop {
             while let Some(item) = self.status.try_recv() {
-                if let Ok(s) = item {
-                    self.last_status = Some(s.message);
-                    let s = self.last_status.as_ref().expect("just set");
-                    if done(s)? {
-                        return Ok(s.clone());
+                match item {
+                    Ok(s) => {
+                        self.last_status = Some(s.message);
+                        let s = self.last_status.as_ref().expect("just set");
+                        if done(s)? {
+                            return Ok(s.clone());
+                        }
                     }
+                    Err(e) => malformed("arm_status_t", &e),
                 }
             }
             let now = Instant::now();
@@ -565,6 +572,7 @@ impl<'a> Executive<'a> {
                 {
                     return Ok(img.message)
                 }
+                Ok(Some(Err(e))) => malformed("image_t", &e),
                 Ok(_) => {}
                 Err(e) => return Err(fail(pick_result_t::OUTCOME_FAULT, e.to_string())),
             }
@@ -618,6 +626,7 @@ impl<'a> Executive<'a> {
                 Ok(Some(Ok(h))) if h.message.request_id == request_id => {
                     return Ok(h.message.hypotheses)
                 }
+                Ok(Some(Err(e))) => malformed("grasp_hypotheses_t", &e),
                 Ok(_) => {}
                 Err(e) => return Err(fail(pick_result_t::OUTCOME_FAULT, e.to_string())),
             }
@@ -653,6 +662,7 @@ impl<'a> Executive<'a> {
         while Instant::now() < deadline {
             match self.plans.recv_timeout(self.lcm, deadline - Instant::now()) {
                 Ok(Some(Ok(p))) if p.message.request_id == request_id => return Ok(p.message),
+                Ok(Some(Err(e))) => malformed("plan_result_t", &e),
                 Ok(_) => {}
                 Err(e) => return Err(fail(pick_result_t::OUTCOME_FAULT, e.to_string())),
             }
@@ -830,7 +840,7 @@ pub fn run_executive(
         let request = match item {
             Ok(r) => r.message,
             Err(e) => {
-                tracing::error!("executive: skipping a malformed pick request: {e}");
+                malformed("pick_request_t", &e);
                 continue;
             }
         };
@@ -855,6 +865,12 @@ pub fn run_executive(
         lcm.publish(&result_channel, &result)?;
     }
     Ok(stats)
+}
+
+/// A message that does not decode may come from any program on the bus:
+/// it is logged and the wait goes on.
+fn malformed(what: &str, e: &dyn std::fmt::Display) {
+    tracing::warn!("executive: ignoring a malformed {what}: {e}");
 }
 
 fn empty_hypothesis() -> grasp_hypothesis_t {

@@ -288,3 +288,67 @@ fn a_depth_image_of_the_wrong_size_costs_the_depths_not_the_detections() {
     assert!(!out[0].candidates.is_empty());
     assert!(out[0].candidates.iter().all(|c| c.depth.is_nan()));
 }
+
+#[test]
+fn a_pick_request_naming_a_class_selects_that_class_model_until_the_next() {
+    use lcmtypes::stair::pick_request_t;
+    let lcm = Lcm::new("memq://").unwrap();
+    let out = lcm
+        .subscribe::<grasp_candidates_t>("CANDIDATES", 64)
+        .unwrap();
+    let models = models();
+    assert!(
+        models.per_class.contains_key("mug"),
+        "the shipped model has per-class models"
+    );
+    let stop = AtomicBool::new(false);
+    let ready = tempfile::NamedTempFile::new().unwrap().into_temp_path();
+    std::fs::remove_file(&ready).unwrap();
+    let cfg = DetectorNodeConfig {
+        ready_file: Some(ready.to_path_buf()),
+        ..config(4)
+    };
+    let request = |id: i64, class: &str| pick_request_t {
+        utime: 0,
+        request_id: id,
+        robot: "stair1".into(),
+        object_class: class.into(),
+    };
+    let rgb = picture();
+    std::thread::scope(|s| {
+        let node = s.spawn(|| run_detector(&lcm, &cfg, &models, &stop));
+        while !ready.exists() {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        lcm.publish("CAM", &image_msg(&rgb, 1, 0)).unwrap();
+        lcm.publish("PICK_REQUEST", &request(5, "mug")).unwrap();
+        lcm.publish("CAM", &image_msg(&rgb, 2, 0)).unwrap();
+        lcm.publish("PICK_REQUEST", &request(6, "teapot")).unwrap();
+        lcm.publish("CAM", &image_msg(&rgb, 3, 0)).unwrap();
+        lcm.publish("PICK_REQUEST", &request(7, "")).unwrap();
+        lcm.publish("CAM", &image_msg(&rgb, 4, 0)).unwrap();
+        node.join().unwrap().expect("node")
+    });
+    let mut got = Vec::new();
+    while let Some(m) = out.recv_timeout(&lcm, Duration::from_millis(200)).unwrap() {
+        let m = m.expect("decodes").message;
+        got.push((m.image_utime, m.request_id, m.model.clone(), m.probability));
+    }
+    let summary: Vec<_> = got.iter().map(|g| (g.0, g.1, g.2.as_str())).collect();
+    // An unknown class falls back to the general model.
+    assert_eq!(
+        summary,
+        [
+            (1, 0, "default"),
+            (2, 5, "mug"),
+            (3, 6, "default"),
+            (4, 7, "default")
+        ]
+    );
+    // ... and the mug's model really is another model.
+    let mut ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).unwrap();
+    let mug = detector::detect(&mut ex, &models, Some("mug"), &rgb, 0.0).unwrap();
+    let map: Vec<f32> = mug.map.iter().map(|&p| p as f32).collect();
+    assert_eq!(got[1].3.iter().flatten().copied().collect::<Vec<_>>(), map);
+    assert_ne!(got[1].3, got[0].3);
+}

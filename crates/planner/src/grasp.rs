@@ -4,8 +4,8 @@
 //!   so it is chosen from the predicted angle alone; the approach is
 //!   downward for objects near the base and outward (along the horizontal
 //!   direction from the base) for far ones, where a downward hand cannot
-//!   reach. Both directions lie in the arm's vertical plane, which is what
-//!   a 5-dof arm can orient.
+//!   reach, with approaches tilted between the two as fallbacks. All lie in
+//!   the arm's vertical plane, which is what a 5-dof arm can orient.
 //! * 7-dof arm (STAIR 2): the approach and closing axis fix six dof; the
 //!   seventh (the arm's self-motion) is sampled by solving from many seeds
 //!   and the solution with the most clearance from obstacles wins.
@@ -27,7 +27,7 @@ pub enum ApproachKind {
     Downward,
     /// Horizontally, away from the base.
     Outward,
-    /// From above, tilted (7-dof arm, when vertical is blocked).
+    /// From above, tilted towards outward (where neither extreme works).
     Tilted,
 }
 
@@ -97,25 +97,33 @@ pub fn candidate_poses(
     };
     let downward = make(ApproachKind::Downward, down, Vector3::x());
     let outward = make(ApproachKind::Outward, out, Vector3::z().cross(&out));
-    let radius = (point.x * point.x + point.y * point.y).sqrt();
-    if robot.dof() <= 5 {
-        // Footnote 9: downward near the base, outward far from it; the
-        // other as a fallback.
-        if radius <= downward_radius {
-            vec![downward, outward]
-        } else {
-            vec![outward, downward]
-        }
-    } else {
-        // A 7-dof arm can come from above at an angle too: tilt the approach
-        // towards the object from the base, 30 and 60 degrees off vertical.
-        let mut poses = vec![downward];
-        for tilt in [30f64, 60.0] {
+    // From above at an angle: the approach tilted from vertical towards the
+    // object as seen from the base, 30 and 60 degrees. It stays in the
+    // vertical plane through the base axis, so a 5-dof arm can orient it
+    // too (its last joint turns the fingers about the approach).
+    let tilted: Vec<GraspPose> = [30f64, 60.0]
+        .iter()
+        .map(|tilt| {
             let t = tilt.to_radians();
             let approach =
                 Unit::new_normalize(down.into_inner() * t.cos() + out.into_inner() * t.sin());
-            poses.push(make(ApproachKind::Tilted, approach, Vector3::x()));
-        }
+            make(ApproachKind::Tilted, approach, Vector3::x())
+        })
+        .collect();
+    let radius = (point.x * point.x + point.y * point.y).sqrt();
+    if robot.dof() <= 5 && radius > downward_radius {
+        // Footnote 9: outward far from the base, then ever more downward
+        // where the arm cannot stretch that far.
+        let mut poses = vec![outward];
+        poses.extend(tilted.into_iter().rev());
+        poses.push(downward);
+        poses
+    } else {
+        // Downward near the base (footnote 9; and first for a 7-dof arm),
+        // tilting towards outward where a vertical hand cannot reach or is
+        // blocked.
+        let mut poses = vec![downward];
+        poses.extend(tilted);
         poses.push(outward);
         poses
     }
@@ -145,6 +153,19 @@ mod tests {
         assert_eq!(near[0].kind, ApproachKind::Downward);
         let far = candidate_poses(&robot, &Point3::new(0.45, 0.1, 0.05), 0.0, 0.1, 0.35);
         assert_eq!(far[0].kind, ApproachKind::Outward);
+        // Between the extremes, tilted approaches from nearest the first
+        // choice, all in the arm's vertical plane through the point.
+        let kinds = |p: &[GraspPose]| p.iter().map(|p| p.kind).collect::<Vec<_>>();
+        use ApproachKind::*;
+        assert_eq!(kinds(&near), [Downward, Tilted, Tilted, Outward]);
+        assert_eq!(kinds(&far), [Outward, Tilted, Tilted, Downward]);
+        let elevation = |p: &GraspPose| (-p.target.approach.z).asin().to_degrees();
+        let far_tilts: Vec<f64> = far[1..3].iter().map(elevation).collect();
+        assert!((far_tilts[0] - 30.0).abs() < 1e-9 && (far_tilts[1] - 60.0).abs() < 1e-9);
+        let plane_normal = Vector3::z().cross(&Vector3::new(0.45, 0.1, 0.0));
+        for p in &far {
+            assert!(p.target.approach.dot(&plane_normal).abs() < 1e-12);
+        }
         // The pre-grasp point lies back along the approach, towards the base
         // for an outward grasp.
         let p = far[0];

@@ -64,3 +64,4 @@ pub fn path_str(p: &Path) -> String {
 pub fn file(dir: &Path, name: &str) -> PathBuf {
     dir.join(name)
 }
+pub mod stack;
