@@ -1,6 +1,7 @@
 //! `stair launch`: children's output is prefixed with their names, a
 //! process marked `restart` comes back when it exits, bad files are refused,
-//! and SIGINT stops everything cleanly.
+//! and SIGINT stops everything cleanly; the simulator, which the launcher
+//! stops with SIGTERM, ends its run cleanly on it.
 
 use std::io::Read;
 use std::process::{Command, Stdio};
@@ -113,4 +114,67 @@ fn the_shipped_launch_file_parses() {
         names,
         ["sim", "detector", "locator", "planner", "executive"]
     );
+}
+
+#[test]
+fn sigterm_ends_the_simulator_with_its_run_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("sim.log");
+    // memq: no network at all, so no namespace is needed.
+    let mut child = stair()
+        .args([
+            "sim",
+            "--robot",
+            "stair1",
+            "--object",
+            "eraser",
+            "--lcm-url",
+            "memq://",
+        ])
+        .env("STAIR_LOG", "info")
+        .env("STAIR_CACHE_DIR", dir.path().join("cache"))
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    let read = || std::fs::read_to_string(&log).unwrap_or_default();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !read().contains("simulator ready") {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "sim exited:\n{}",
+            read()
+        );
+        assert!(Instant::now() < deadline, "sim not ready:\n{}", read());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_secs(2));
+    // SAFETY: signalling our own child.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+    }
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "stair sim did not stop on SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let err = read();
+    assert!(status.success(), "{status}:\n{err}");
+    // The summary of a run that had been stepping.
+    let summary = err
+        .lines()
+        .find(|l| l.starts_with("simulated "))
+        .unwrap_or_else(|| panic!("no run summary:\n{err}"));
+    let sim_time: f64 = summary["simulated ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(sim_time > 0.0, "{summary}");
 }

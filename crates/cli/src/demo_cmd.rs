@@ -137,6 +137,11 @@ pub struct DemoArgs {
     /// lcm-logger (overwritten if it exists); `stair replay FILE` checks it.
     #[arg(long, value_name = "FILE.lcm")]
     record: Option<PathBuf>,
+    /// Name the object's class in each pick request, so that the detector
+    /// uses that class's model (Sec. 6.4); a novel object or a mesh file has
+    /// none and gets the general model.
+    #[arg(long)]
+    class_specific: bool,
 }
 
 impl DemoArgs {
@@ -167,6 +172,9 @@ impl DemoArgs {
         if let Some(r) = &self.record {
             v.push("--record".into());
             v.push(r.display().to_string());
+        }
+        if self.class_specific {
+            v.push("--class-specific".into());
         }
         v
     }
@@ -710,7 +718,10 @@ fn run_trial(
             utime: 0,
             request_id,
             robot: robot.name().to_string(),
-            object_class: String::new(),
+            object_class: match object.parse::<sim::ObjectSpec>() {
+                Ok(sim::ObjectSpec::Class(c)) if args.class_specific => c.name().to_string(),
+                _ => String::new(),
+            },
         },
     )?;
     let mut last_truth = first_truth.clone();
