@@ -1240,6 +1240,12 @@ fn planner_killed(driver: &Path) {
         "the result names the planner and what it did not send: {}",
         result.message
     );
+    // The grasp it was trying to plan is reported (the table's error column).
+    assert!(
+        max_diff(&result.grasp.position, &TARGET) < 1e-9,
+        "the grasp being planned is the locator's point: {:?}",
+        result.grasp.position
+    );
     // The plan timeout, then the way home (a few seconds of arm motion),
     // not the 60 s the test would wait.
     assert!(

@@ -159,12 +159,20 @@ fn cameras_look_at_their_targets() {
         "{px}"
     );
 
-    // The wrist camera rides on the hand: its pose follows the arm.
+    // The wrist camera rides on the hand: its pose follows the arm, and it
+    // looks at the point on the tool axis its mount names.
     let s1 = Robot::load("stair1").unwrap();
     let q = [0.3, 0.8, -1.2, -0.9, 0.4];
     let cam = s1.camera("wrist", &q).unwrap();
     let tool = s1.tool_pose(&q).unwrap();
-    let ahead = tool * Point3::new(0.0, 0.0, 0.25);
+    let mount = s1
+        .config()
+        .cameras
+        .iter()
+        .find(|c| c.name == "wrist")
+        .unwrap();
+    assert!(mount.look_at[0] == 0.0 && mount.look_at[1] == 0.0 && mount.look_at[2] > 0.1);
+    let ahead = tool * Point3::from(mount.look_at);
     let px = cam.project(&ahead).unwrap();
     let i = cam.intrinsics();
     assert!(

@@ -787,6 +787,8 @@ impl<'a> Executive<'a> {
             } else {
                 self.move_to(&home, "returning home before planning")?
             };
+            // The grasp tried, reported even if it cannot be planned.
+            *grasp = remaining[0].clone();
             let plan = self.plan(request.request_id, &start, &remaining)?;
             match plan.outcome {
                 plan_result_t::OUTCOME_PLANNED => {}
