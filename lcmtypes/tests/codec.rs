@@ -218,7 +218,19 @@ fn registry_finds_types_by_fingerprint() {
     assert_eq!(t.name, "stair.grasp_candidates_t");
     assert_eq!((t.decode_json)(&bytes).unwrap()["image_utime"], 4);
     assert!(lcmtypes::type_of(&[0u8; 8]).is_none());
-    assert_eq!(lcmtypes::ALL_TYPES.len(), 13);
+    // One per .lcm file.
+    let files = std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/stair"))
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "lcm")
+        })
+        .count();
+    assert_eq!(lcmtypes::ALL_TYPES.len(), files);
+    assert_eq!(files, 18);
 }
 
 #[test]

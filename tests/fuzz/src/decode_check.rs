@@ -117,6 +117,14 @@ pub const TYPED: &[(&str, TypedCheck)] = &[
     ),
     (stair::image_t::TYPE_NAME, typed::<stair::image_t>),
     (
+        stair::locate_request_t::TYPE_NAME,
+        typed::<stair::locate_request_t>,
+    ),
+    (
+        stair::object_state_t::TYPE_NAME,
+        typed::<stair::object_state_t>,
+    ),
+    (
         stair::joint_trajectory_t::TYPE_NAME,
         typed::<stair::joint_trajectory_t>,
     ),
@@ -128,7 +136,19 @@ pub const TYPED: &[(&str, TypedCheck)] = &[
         stair::pick_result_t::TYPE_NAME,
         typed::<stair::pick_result_t>,
     ),
+    (
+        stair::plan_request_t::TYPE_NAME,
+        typed::<stair::plan_request_t>,
+    ),
+    (
+        stair::plan_result_t::TYPE_NAME,
+        typed::<stair::plan_result_t>,
+    ),
     (stair::pose_t::TYPE_NAME, typed::<stair::pose_t>),
+    (
+        stair::sim_ground_truth_t::TYPE_NAME,
+        typed::<stair::sim_ground_truth_t>,
+    ),
     (
         stair::trajectory_point_t::TYPE_NAME,
         typed::<stair::trajectory_point_t>,
