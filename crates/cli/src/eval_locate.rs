@@ -44,7 +44,26 @@ fn to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
     (p - (a + ab * t)).norm()
 }
 
+/// Centimetres to two decimals, or "-" when there is nothing to average.
+fn cm(metres: Option<f64>) -> String {
+    metres.map_or("-".into(), |m| format!("{:.2}", 100.0 * m))
+}
+
+/// Mean and median (upper) of sorted values, if any.
+fn mean_median(sorted: &[f64]) -> (Option<f64>, Option<f64>) {
+    if sorted.is_empty() {
+        return (None, None);
+    }
+    (
+        Some(sorted.iter().sum::<f64>() / sorted.len() as f64),
+        Some(sorted[sorted.len() / 2]),
+    )
+}
+
 pub fn run(args: &EvalLocateArgs) -> Result<()> {
+    if args.scenes == 0 {
+        anyhow::bail!("--scenes 0: expected at least one scene to evaluate");
+    }
     let mut ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).expect("valid patch");
     let models = learn::ModelSet::load(&args.model, &detector::model_layout(&ex))?;
     let classes: Vec<objects::ObjectClass> = objects::ObjectClass::ALL
@@ -133,30 +152,32 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
         "class", "scenes", "mean error (cm)", "median (cm)", "no point"
     );
     let names: std::collections::BTreeSet<&String> = errors.keys().chain(failures.keys()).collect();
-    let mut all = Vec::new();
+    let (mut all, mut all_failed) = (Vec::new(), 0);
     for name in names {
         let mut e = errors.get(name).cloned().unwrap_or_default();
         let failed = failures.get(name).map_or(0, Vec::len);
+        all_failed += failed;
         e.sort_by(f64::total_cmp);
         all.extend(e.iter().copied());
-        let mean = e.iter().sum::<f64>() / e.len().max(1) as f64;
-        let median = e.get(e.len() / 2).copied().unwrap_or(f64::NAN);
+        let (mean, median) = mean_median(&e);
         println!(
-            "{:<16} {:>7} {:>16.2} {:>16.2} {:>9}",
+            "{:<16} {:>7} {:>16} {:>16} {:>9}",
             name,
             e.len() + failed,
-            100.0 * mean,
-            100.0 * median,
+            cm(mean),
+            cm(median),
             failed
         );
     }
     all.sort_by(f64::total_cmp);
+    let (mean, median) = mean_median(&all);
     println!(
-        "{:<16} {:>7} {:>16.2} {:>16.2}",
+        "{:<16} {:>7} {:>16} {:>16} {:>9}",
         "all",
-        all.len(),
-        100.0 * all.iter().sum::<f64>() / all.len().max(1) as f64,
-        100.0 * all.get(all.len() / 2).copied().unwrap_or(f64::NAN)
+        all.len() + all_failed,
+        cm(mean),
+        cm(median),
+        all_failed
     );
     for (class, why) in &failures {
         for w in why {

@@ -1,0 +1,92 @@
+//! `stair eval-locate`: the 3-D grasp point on rendered multi-view scenes,
+//! per class. The table accounts for every scene, the same seed prints the
+//! same table, the locator on exact candidates (--oracle) lands near the
+//! labels, and degenerate settings are named.
+
+mod common;
+
+/// A table row: (class, scenes, mean cm, median cm, no point).
+type Row = (String, usize, Option<f64>, Option<f64>, usize);
+
+fn rows(stdout: &str) -> Vec<Row> {
+    stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("class "))
+        .skip(1)
+        .take_while(|l| !l.starts_with("no point for"))
+        .map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            assert_eq!(f.len(), 5, "a table row: {l}");
+            let num = |s: &str| (s != "-").then(|| s.parse::<f64>().unwrap());
+            (
+                f[0].to_string(),
+                f[1].parse().unwrap(),
+                num(f[2]),
+                num(f[3]),
+                f[4].parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
+fn eval_locate(args: &[&str]) -> std::process::Output {
+    let dir = common::tempdir();
+    let model = common::stack::model_path();
+    let mut all = vec!["eval-locate", "--model", model.to_str().unwrap()];
+    all.extend_from_slice(args);
+    common::stair(&all, dir.path())
+}
+
+#[test]
+fn oracle_candidates_locate_near_the_labels_and_every_scene_is_counted() {
+    let out = eval_locate(&["--scenes", "12", "--oracle", "--seed", "5"]);
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = rows(&stdout);
+    let (all, classes) = table.split_last().unwrap();
+    assert_eq!(all.0, "all", "{stdout}");
+    assert_eq!(all.1, 12, "{stdout}");
+    assert_eq!(classes.iter().map(|r| r.1).sum::<usize>(), 12, "{stdout}");
+    assert_eq!(classes.iter().map(|r| r.4).sum::<usize>(), all.4);
+    assert!(classes.len() >= 3, "scenes of several classes: {stdout}");
+    // With the labels' true projections as candidates only the locator's
+    // own error is left (grid cells, Eq. 1's spread, two views). The issue's
+    // 1.0 cm is for the whole pipeline and is not reached yet (issue 6);
+    // this bound catches a broken triangulation, which is off by many cm.
+    let mean = all.2.expect("points were located");
+    assert!(
+        mean < 2.5,
+        "locator error {mean} cm on exact candidates:\n{stdout}"
+    );
+    assert_eq!(all.4, 0, "every scene located: {stdout}");
+
+    // Determinism: the same seed prints the same table.
+    let again = eval_locate(&["--scenes", "12", "--oracle", "--seed", "5"]);
+    assert_eq!(String::from_utf8_lossy(&again.stdout), stdout);
+}
+
+#[test]
+fn one_view_is_no_point_with_the_reason_and_zero_scenes_is_refused() {
+    let out = eval_locate(&["--scenes", "2", "--views", "1", "--oracle"]);
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "{stdout}");
+    let table = rows(&stdout);
+    let all = table.last().unwrap();
+    assert_eq!((all.1, all.2, all.4), (2, None, 2), "{stdout}");
+    assert!(
+        stdout.contains("triangulation needs two monocular views"),
+        "{stdout}"
+    );
+
+    let out = eval_locate(&["--scenes", "0"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--scenes 0: expected at least one scene"),
+        "{stderr}"
+    );
+}
