@@ -67,6 +67,25 @@ fn oracle_candidates_locate_near_the_labels_and_every_scene_is_counted() {
     // Determinism: the same seed prints the same table.
     let again = eval_locate(&["--scenes", "12", "--oracle", "--seed", "5"]);
     assert_eq!(String::from_utf8_lossy(&again.stdout), stdout);
+
+    // The correspondence check can only take points away, never scenes.
+    let checked = eval_locate(&[
+        "--scenes",
+        "12",
+        "--oracle",
+        "--seed",
+        "5",
+        "--correspondence",
+    ]);
+    let checked = String::from_utf8_lossy(&checked.stdout).to_string();
+    let all = rows(&checked).pop().unwrap();
+    assert_eq!(all.1, 12, "{checked}");
+    if all.4 > 0 {
+        assert!(
+            checked.contains("correspondence"),
+            "the reason is named: {checked}"
+        );
+    }
 }
 
 #[test]

@@ -31,6 +31,10 @@ pub struct EvalLocateArgs {
     /// Detect with each scene's class-specific model (Sec. 6.4).
     #[arg(long)]
     class_specific: bool,
+    /// Reject points whose image windows disagree between the views
+    /// (footnote 5's correspondence check, locate's default settings).
+    #[arg(long)]
+    correspondence: bool,
 }
 
 /// Distance from `p` to the segment [a, b].
@@ -84,6 +88,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
         let target = Point3::from(ls.object_pose.translation.vector);
         let eye0 = ls.camera.centre();
         let mut views = Vec::new();
+        let mut grays = Vec::new();
         for v in 0..args.views {
             let az = (v as f64 - (args.views as f64 - 1.0) / 2.0) * args.spread_deg.to_radians();
             let eye = target + Rotation3::from_axis_angle(&Vector3::z_axis(), az) * (eye0 - target);
@@ -113,6 +118,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
                 let model_class = args.class_specific.then_some(class.as_str());
                 detector::detect(&mut ex, &models, model_class, &rendered.rgb, 0.1)?.candidates
             };
+            grays.push(image::imageops::grayscale(&rendered.rgb));
             views.push(locate::View {
                 name: format!("scene{k}/view{v}"),
                 camera: cam,
@@ -129,9 +135,21 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
             },
             table_z: Some(opts.table_height),
             top_k: 1,
+            correspondence: args
+                .correspondence
+                .then(locate::CorrespondenceConfig::default),
             ..Default::default()
         };
-        let outcome = locate::Locator::new(cfg).and_then(|mut l| l.locate(&views, None));
+        let gray_views: Vec<locate::GrayView<'_>> = grays
+            .iter()
+            .map(|g| locate::GrayView {
+                width: g.width() as usize,
+                height: g.height() as usize,
+                pixels: g.as_raw(),
+            })
+            .collect();
+        let images = args.correspondence.then_some(gray_views.as_slice());
+        let outcome = locate::Locator::new(cfg).and_then(|mut l| l.locate(&views, images));
         match outcome {
             Ok(found) => {
                 let best = found.hypotheses[0].position;

@@ -64,6 +64,14 @@ pub enum LocateError {
          needed to triangulate: the views are (nearly) parallel; move the camera further between views"
     )]
     ParallelRays { angle_deg: f64, min_deg: f64 },
+    #[error(
+        "the correspondence check (footnote 5) rejected {rejected} point(s) whose image windows \
+         disagree between the views, and then: {then}"
+    )]
+    AfterCorrespondence {
+        rejected: usize,
+        then: Box<LocateError>,
+    },
 }
 
 /// Locator parameters; every field has a default, so a config file may give any subset.
@@ -334,10 +342,17 @@ pub(crate) fn finish(
     rejected_by_correspondence: usize,
     cells_scored: usize,
 ) -> Result<Located, LocateError> {
-    let Some(best) = hypotheses.first() else {
-        return Err(LocateError::NoCellReached);
+    let named = |e: LocateError| match rejected_by_correspondence {
+        0 => e,
+        rejected => LocateError::AfterCorrespondence {
+            rejected,
+            then: Box::new(e),
+        },
     };
-    check_triangulation(cfg, views, best, grid.ijk(best.cell))?;
+    let Some(best) = hypotheses.first() else {
+        return Err(named(LocateError::NoCellReached));
+    };
+    check_triangulation(cfg, views, best, grid.ijk(best.cell)).map_err(named)?;
     Ok(Located {
         hypotheses,
         cells_scored,
