@@ -18,6 +18,13 @@ use crate::{Sim, SimError};
 /// How much finger must reach past a part for a grasp to hold it, metres.
 pub const MIN_COVER: f64 = 0.006;
 
+/// How far above the object's top the hand passes on its way to the
+/// pre-grasp, metres (the fingertips hang about half a finger below it).
+const ABOVE_TOP: f64 = 0.1;
+
+/// Arm configurations checked against the world between pre-grasp and grasp.
+const APPROACH_SAMPLES: usize = 6;
+
 /// Fingertips stop this far above the surface the object rests on, metres.
 pub const TIP_CLEARANCE: f64 = 0.0002;
 
@@ -99,7 +106,7 @@ pub fn candidates(sim: &Sim, standoff: f64) -> Vec<(usize, GraspTarget)> {
     let o = &sim.world.objects[0];
     let robot = sim.robot();
     let g = &robot.config().gripper;
-    let support = lowest_z(&o.model, &pose);
+    let support = z_range(&o.model, &pose).0;
     let half_len = g.finger_length / 2.0;
     let down = -Vector3::z();
     let mut out: Vec<(usize, usize, GraspTarget)> = Vec::new();
@@ -189,7 +196,7 @@ pub fn candidates(sim: &Sim, standoff: f64) -> Vec<(usize, GraspTarget)> {
                 .filter(|&d| d <= shallowest)
                 .find(|&d| {
                     let p = lowest - a * d;
-                    !hand_collides(sim, &p, &a, &cl, width, g, standoff)
+                    !hand_collides(sim, &p, &a, &cl, width, g, standoff_along(&a, g, standoff))
                 });
             let Some(d) = depth else {
                 continue;
@@ -207,6 +214,16 @@ pub fn candidates(sim: &Sim, standoff: f64) -> Vec<(usize, GraspTarget)> {
     }
     out.sort_by_key(|x| x.0);
     out.into_iter().map(|(_, k, t)| (k, t)).collect()
+}
+
+/// How far back from the grasp the pre-grasp is along approach `a`. From
+/// the side the hand then comes down to the pre-grasp, so the fingertips,
+/// half a finger beyond the grasp point, must be `standoff` back too: else
+/// they come down onto whatever is above the part (a glass's bowl above
+/// its stem).
+fn standoff_along(a: &Vector3<f64>, g: &kinematics::GripperConfig, standoff: f64) -> f64 {
+    let level = (1.0 - a.z.abs()).clamp(0.0, 1.0);
+    standoff + g.finger_length / 2.0 * level
 }
 
 /// (side along the closing axis, lateral offset) of each finger, as in
@@ -287,12 +304,15 @@ fn hand_collides(
     })
 }
 
-fn lowest_z(model: &objects::ObjectModel, pose: &Isometry3<f64>) -> f64 {
+/// Lowest and highest z of the object's vertices at `pose`.
+fn z_range(model: &objects::ObjectModel, pose: &Isometry3<f64>) -> (f64, f64) {
     model
         .parts
         .iter()
         .flat_map(|p| p.mesh.positions().iter().map(|v| (pose * v).z))
-        .fold(f64::INFINITY, f64::min)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), z| {
+            (lo.min(z), hi.max(z))
+        })
 }
 
 fn ik_options() -> IkOptions {
@@ -387,16 +407,23 @@ pub fn plan(sim: &Sim, options: &PickOptions) -> Result<GraspPlan, SimError> {
     let q0 = sim.joint_positions();
     let mut last_err = None;
     let g = &robot.config().gripper;
+    let top = sim.object_pose(0).map_or(f64::NEG_INFINITY, |p| {
+        z_range(&sim.world.objects[0].model, &p).1
+    });
     for (label, target) in candidates(sim, options.standoff) {
         let width = 2.0 * sim.world.objects[0].model.grasps[label].radius;
         let pre = GraspTarget {
-            position: target.position - target.approach.into_inner() * options.standoff,
+            position: target.position
+                - target.approach.into_inner()
+                    * standoff_along(&target.approach, g, options.standoff),
             ..target
         };
-        // First above the pre-grasp, so that the joint-space move from
-        // wherever the arm is does not sweep through the object.
+        // First above the pre-grasp and clear of the object's top, so that
+        // the joint-space move from wherever the arm is does not sweep
+        // through the object (a glass's bowl is above the stem it is held by).
+        let rise = 0.15f64.max(top + ABOVE_TOP - pre.position.z);
         let high = GraspTarget {
-            position: pre.position + Vector3::z() * 0.15,
+            position: pre.position + Vector3::z() * rise,
             ..pre
         };
         let above = solve_signed(robot, &high, &q0).ok().flatten();
@@ -416,7 +443,17 @@ pub fn plan(sim: &Sim, options: &PickOptions) -> Result<GraspPlan, SimError> {
                 continue;
             }
         };
-        if arm_collides(sim, &pregrasp) || arm_collides(sim, &grasp) {
+        // The straight approach, sampled in joint space.
+        let approach_hits = (0..=APPROACH_SAMPLES).any(|k| {
+            let s = k as f64 / APPROACH_SAMPLES as f64;
+            let q: Vec<f64> = pregrasp
+                .iter()
+                .zip(&grasp)
+                .map(|(a, b)| a + (b - a) * s)
+                .collect();
+            arm_collides(sim, &q)
+        });
+        if approach_hits {
             continue;
         }
         // Lifted: straight up; if the hand cannot keep its approach that

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use ::nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use ::nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use kinematics::Robot;
 use objects::physics::DecompositionParams;
 use objects::{ObjectClass, ObjectModel};
@@ -295,6 +295,28 @@ fn static_box(physics: &mut Physics, f: &Fixture) {
     physics.colliders.insert(c);
 }
 
+/// Where a box of half-side `side` goes under an object at `pose`: set back
+/// from the object's first grasp label, so that part overhangs the box's
+/// edge and fingers can close around it from above and below. Footnote 2:
+/// a book lying flat must first be slid past the edge of its support. The
+/// centre of mass stays over the box, half-way from its centre to its edge.
+fn box_centre_behind_grasp(model: &ObjectModel, pose: &Isometry3<f64>, side: f64) -> [f64; 2] {
+    let com = model
+        .mass_properties()
+        .map(|m| pose * m.centre_of_mass)
+        .unwrap_or_else(|_| Point3::from(pose.translation.vector));
+    let Some(label) = model.grasps.first() else {
+        return [com.x, com.y];
+    };
+    let towards = label.transformed(pose).centre() - com;
+    let flat = Vector3::new(towards.x, towards.y, 0.0);
+    if flat.norm() < 1e-3 {
+        return [com.x, com.y];
+    }
+    let back = flat.normalize() * (side / 2.0);
+    [com.x - back.x, com.y - back.y]
+}
+
 fn axis_box(id: u32, centre: Vector3<f64>, he: Vector3<f64>, wire: bool) -> Fixture {
     Fixture {
         id,
@@ -341,22 +363,26 @@ impl World {
         let target = opts.object.model(opts.seed)?;
 
         let mut fixtures = Vec::new();
-        // (model, x, y, support height)
-        let mut placements: Vec<(ObjectModel, f64, f64, f64)> = Vec::new();
+        // (model, x, y, support height, pose if already chosen)
+        type Placement = (ObjectModel, f64, f64, f64, Option<Isometry3<f64>>);
+        let mut placements: Vec<Placement> = Vec::new();
         match opts.scene {
-            SceneKind::Table => placements.push((target, x, y, t.top_z)),
+            SceneKind::Table => placements.push((target, x, y, t.top_z, None)),
             SceneKind::Boxes => {
                 let h = rng.gen_range(0.06..0.12);
+                let top = t.top_z + h;
+                let pose = target.random_pose_on_table(&mut rng, x, y, top + 0.002);
                 let (lo, hi) = target.bounds();
                 // Narrower than the object, so its edges overhang (Sec. 6.2).
                 let side = ((hi.x - lo.x).min(hi.y - lo.y) * 0.3).clamp(0.02, 0.07);
+                let centre = box_centre_behind_grasp(&target, &pose, side);
                 fixtures.push(axis_box(
                     FIRST_FIXTURE_ID,
-                    Vector3::new(x, y, t.top_z + h / 2.0),
+                    Vector3::new(centre[0], centre[1], t.top_z + h / 2.0),
                     Vector3::new(side, side, h / 2.0),
                     false,
                 ));
-                placements.push((target, x, y, t.top_z + h));
+                placements.push((target, x, y, top, Some(pose)));
             }
             SceneKind::Dishwasher => {
                 let floor = t.top_z + 0.03;
@@ -391,13 +417,13 @@ impl World {
                         );
                     }
                 }
-                placements.push((target, x0, y0, floor));
+                placements.push((target, x0, y0, floor, None));
                 // Other items in the outer slots.
                 let others = [ObjectClass::Mug, ObjectClass::Plate, ObjectClass::Bowl];
                 for (k, s) in [-1.0, 1.0].into_iter().enumerate() {
                     let c = others[rng.gen_range(0..others.len())];
                     let m = c.sample_seeded(opts.seed.wrapping_add(1000 + k as u64));
-                    placements.push((m, x0, y0 + s * 0.16, floor));
+                    placements.push((m, x0, y0 + s * 0.16, floor, None));
                 }
             }
         }
@@ -406,10 +432,11 @@ impl World {
         }
 
         let mut objects_out = Vec::new();
-        for (k, (model, px, py, h)) in placements.into_iter().enumerate() {
+        for (k, (model, px, py, h, pose)) in placements.into_iter().enumerate() {
             // A small lift so the object drops onto its support instead of
             // starting in contact with it.
-            let pose = model.random_pose_on_table(&mut rng, px, py, h + 0.002);
+            let pose =
+                pose.unwrap_or_else(|| model.random_pose_on_table(&mut rng, px, py, h + 0.002));
             let o = add_object(
                 &mut physics,
                 model,
@@ -577,5 +604,211 @@ fn collision_shape(
             None => flat.push((pose, shape)),
         }
     }
+    let pads: Vec<_> = flat.iter().flat_map(|(p, s)| contact_pads(p, s)).collect();
+    flat.extend(pads);
     Ok(SharedShape::compound(flat))
+}
+
+/// Faces narrower than this (centroid to farthest corner) get no pad.
+const PAD_MIN_EXTENT: f64 = 0.008;
+
+/// Half the thickness of a [`contact_pads`] pad, metres.
+const PAD_HALF_THICKNESS: f64 = 0.0005;
+
+/// parry builds a contact from at most the first four corners of a
+/// polyhedron's face, and those are neighbours: a glass's 64-cornered foot
+/// touches the table along one short arc of its rim and the glass tips
+/// over by itself. Each large face of more than four corners therefore
+/// gets a thin square pad inscribed in it, flush with the face and inside
+/// the piece: a cuboid's faces have four corners, so its contact spans the
+/// face. The object's mass properties are set separately, so only the
+/// contacts change.
+fn contact_pads(pose: &Pose, shape: &SharedShape) -> Vec<(Pose, SharedShape)> {
+    let Some(poly) = shape.as_convex_polyhedron() else {
+        return Vec::new();
+    };
+    let points = poly.points();
+    let around = poly.vertices_adj_to_face();
+    let mut pads = Vec::new();
+    for face in poly.faces() {
+        let n = face.num_vertices_or_edges as usize;
+        if n <= 4 {
+            continue;
+        }
+        let first = face.first_vertex_or_edge as usize;
+        let corners: Vec<Vector3<f64>> = around[first..first + n]
+            .iter()
+            .map(|&v| {
+                let p = points[v as usize];
+                Vector3::new(p.x as f64, p.y as f64, p.z as f64)
+            })
+            .collect();
+        let normal = Vector3::new(
+            face.normal.x as f64,
+            face.normal.y as f64,
+            face.normal.z as f64,
+        );
+        let Some(Square {
+            centre,
+            e1,
+            e2,
+            half,
+        }) = inscribed_square(&corners, &normal)
+        else {
+            continue;
+        };
+        let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+            ::nalgebra::Matrix3::from_columns(&[e1, e2, normal]),
+        ));
+        let at = Isometry3::from_parts(
+            Translation3::from(centre - normal * PAD_HALF_THICKNESS),
+            rot,
+        );
+        pads.push((
+            *pose * convert::pose(&at),
+            SharedShape::cuboid(half as f32, half as f32, PAD_HALF_THICKNESS as f32),
+        ));
+    }
+    pads
+}
+
+/// A square in a face: its centre, its two edge directions, half its side.
+struct Square {
+    centre: Vector3<f64>,
+    e1: Vector3<f64>,
+    e2: Vector3<f64>,
+    half: f64,
+}
+
+/// The largest square centred on the centroid of the convex polygon
+/// `corners` (in the plane of `normal`) over a few orientations. `None`
+/// for a small polygon.
+fn inscribed_square(corners: &[Vector3<f64>], normal: &Vector3<f64>) -> Option<Square> {
+    let centre = corners.iter().sum::<Vector3<f64>>() / corners.len() as f64;
+    let extent = corners
+        .iter()
+        .map(|c| (c - centre).norm())
+        .fold(0.0, f64::max);
+    if extent < PAD_MIN_EXTENT {
+        return None;
+    }
+    let u = (corners[0] - centre).normalize();
+    let v = normal.cross(&u);
+    let flat: Vec<[f64; 2]> = corners
+        .iter()
+        .map(|c| [(c - centre).dot(&u), (c - centre).dot(&v)])
+        .collect();
+    // Counter-clockwise about `normal` (the hull's outward normal), so a
+    // point is inside when it is left of every edge.
+    let inside = |x: f64, y: f64| {
+        (0..flat.len()).all(|i| {
+            let [ax, ay] = flat[i];
+            let [bx, by] = flat[(i + 1) % flat.len()];
+            (bx - ax) * (y - ay) - (by - ay) * (x - ax) >= -1e-12
+        }) || (0..flat.len()).all(|i| {
+            let [ax, ay] = flat[i];
+            let [bx, by] = flat[(i + 1) % flat.len()];
+            (bx - ax) * (y - ay) - (by - ay) * (x - ax) <= 1e-12
+        })
+    };
+    let mut best: Option<(f64, f64)> = None;
+    for k in 0..6 {
+        let t = k as f64 * std::f64::consts::FRAC_PI_2 / 6.0;
+        let (c, s) = (t.cos(), t.sin());
+        let fits = |h: f64| {
+            [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
+                .iter()
+                .all(|(a, b)| inside(h * (a * c - b * s), h * (a * s + b * c)))
+        };
+        let (mut lo, mut hi) = (0.0, extent);
+        for _ in 0..30 {
+            let mid = (lo + hi) / 2.0;
+            if fits(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        if best.is_none_or(|(h, _)| lo > h) {
+            best = Some((lo, t));
+        }
+    }
+    let (half, t) = best?;
+    if half < PAD_MIN_EXTENT / 3.0 {
+        return None;
+    }
+    let e1 = u * t.cos() + v * t.sin();
+    let e2 = normal.cross(&e1);
+    Some(Square {
+        centre,
+        e1,
+        e2,
+        half,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_square_in_a_round_foot_reaches_its_rim() {
+        let r = 0.035;
+        let circle: Vec<Vector3<f64>> = (0..64)
+            .map(|k| {
+                let t = k as f64 * std::f64::consts::TAU / 64.0;
+                Vector3::new(0.1 + r * t.cos(), r * t.sin(), 0.0)
+            })
+            .collect();
+        let down = -Vector3::z();
+        let sq = inscribed_square(&circle, &down).unwrap();
+        assert!((sq.centre - Vector3::new(0.1, 0.0, 0.0)).norm() < 1e-9);
+        // Corners at the rim: half a side of at most r / sqrt 2.
+        let ideal = r / 2f64.sqrt();
+        assert!(
+            sq.half <= ideal + 1e-9 && sq.half > ideal * 0.98,
+            "{}",
+            sq.half
+        );
+        assert!(sq.e1.dot(&down).abs() < 1e-12 && sq.e2.dot(&sq.e1).abs() < 1e-12);
+        assert!(
+            (sq.e1.cross(&sq.e2) - down).norm() < 1e-12,
+            "right-handed about the normal"
+        );
+        // A face too small for a pad gets none.
+        let tiny: Vec<_> = circle.iter().map(|c| c * 0.05).collect();
+        assert!(inscribed_square(&tiny, &down).is_none());
+    }
+
+    #[test]
+    fn pads_stay_inside_the_piece_and_flush_with_its_faces() {
+        let pts: Vec<Vector> = (0..32)
+            .flat_map(|k| {
+                let t = k as f32 * std::f32::consts::TAU / 32.0;
+                [0.0f32, 0.01].map(|z| Vector::new(0.04 * t.cos(), 0.04 * t.sin(), z))
+            })
+            .collect();
+        let disk = SharedShape::convex_hull(&pts).unwrap();
+        let pads = contact_pads(&Pose::IDENTITY, &disk);
+        assert_eq!(pads.len(), 2, "one pad on each of the disk's two faces");
+        for (pose, pad) in &pads {
+            let aabb = pad.compute_aabb(pose);
+            assert!(
+                aabb.mins.z >= -1e-6 && aabb.maxs.z <= 0.01 + 1e-6,
+                "{aabb:?}"
+            );
+            assert!(
+                aabb.maxs.x - aabb.mins.x > 0.04,
+                "the pad spans the face: {aabb:?}"
+            );
+            let cuboid = pad.as_cuboid().unwrap();
+            for sx in [-1.0, 1.0] {
+                for sy in [-1.0, 1.0] {
+                    let corner = *pose
+                        * Vector::new(sx * cuboid.half_extents.x, sy * cuboid.half_extents.y, 0.0);
+                    assert!(corner.x.hypot(corner.y) <= 0.04 + 1e-5, "{corner:?}");
+                }
+            }
+        }
+    }
 }

@@ -20,20 +20,13 @@ const KNOWN_FAILURES: &[(&str, &str, &str)] = &[
     ("stair2", "plate", "lying flat, the rim grasp needs the hand below the table edge the WAM cannot reach"),
     ("stair1", "bowl", "the rim is the only part that fits the hand and the palm meets the rim first (Sec. 6.3: bowls)"),
     ("stair2", "bowl", "rim grasp from above: the three-finger pair lands on the curved rim and squeezes it out (Sec. 6.3)"),
-    ("stair1", "spoon", "flat on the table, 2-3 mm thick: the closing plates pass over it (Sec. 6.3: spoons)"),
     ("stair1", "fork", "flat on the table, 2.5 mm thick: the closing plates pass over it"),
     ("stair2", "fork", "flat on the table, 2.5 mm thick: the closing fingers pass over it"),
     ("stair1", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     ("stair2", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
-    // Not physical limits: the scripted side grasp of a stem knocks the
-    // glass over on the way in. Open work (see sim/README.md).
-    ("stair1", "martini-glass", "the hand meets the glass on the way to the stem and the arm stops on a following error"),
-    ("stair2", "martini-glass", "scripted side approach to the stem knocks the glass over"),
-    ("stair1", "jug", "the hand meets the jug on the way to the handle and the arm stops on a following error"),
-    ("stair1", "wine-glass", "scripted side approach to the stem knocks the glass over"),
-    ("stair2", "wine-glass", "scripted side approach to the stem knocks the glass over"),
-    ("stair1", "book", "lying flat its label is the fore-edge pinched from above and below; no overhang on the box is deep enough for the lower finger"),
-    ("stair2", "book", "lying flat its label is the fore-edge pinched from above and below; no overhang on the box is deep enough for the lower finger"),
+    ("stair1", "spoon", "flat on the table, 2-3 mm thick: the closing plates pass over it (Sec. 6.3: spoons)"),
+    // Not a physical limit: open work.
+    ("stair1", "book", "on its box the fore-edge is beyond the Katana's reach with a level approach"),
 ];
 
 fn known(robot: &str, class: ObjectClass) -> Option<&'static str> {
@@ -102,7 +95,7 @@ fn scripted_grasps_succeed_except_where_physics_says_no() {
         );
         // The floor reached so far (the issue asks for all training classes
         // and 12 novel ones; see KNOWN_FAILURES for the gap).
-        let (t_min, n_min) = if *robot == "stair1" { (3, 9) } else { (3, 12) };
+        let (t_min, n_min) = if *robot == "stair1" { (4, 11) } else { (5, 13) };
         assert!(training >= t_min, "{robot}: {training} training classes");
         assert!(novel >= n_min, "{robot}: {novel} novel classes");
     }

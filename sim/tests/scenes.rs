@@ -218,3 +218,82 @@ fn snapshots_and_a_gif_of_the_scene() {
     let bytes = std::fs::read(&gif).unwrap();
     assert_eq!(&bytes[..6], b"GIF89a");
 }
+
+/// Tall glasses stand on their round feet. parry takes only four
+/// neighbouring corners of a 64-cornered foot for the contact, and without
+/// the collision shape's contact pads a martini glass tipped over on its
+/// own within 4 s.
+#[test]
+fn upright_stemware_stays_upright() {
+    let tilt = |s: &Sim| {
+        let up = s.object_pose(0).unwrap().rotation * ::nalgebra::Vector3::z();
+        up.z.clamp(-1.0, 1.0).acos().to_degrees()
+    };
+    let mut upright = 0;
+    for class in [ObjectClass::MartiniGlass, ObjectClass::WineGlass] {
+        for seed in 0..4 {
+            let mut s = build("stair1", SceneKind::Table, ObjectSpec::Class(class), seed);
+            s.run_for(0.1);
+            if tilt(&s) > 2.0 {
+                continue; // this seed lays it on its side or upside down
+            }
+            upright += 1;
+            s.run_for(5.0);
+            // Fallen, it lies at 80 degrees or more; standing, it rocks by
+            // about a degree.
+            assert!(
+                tilt(&s) < 3.0,
+                "{class} seed {seed} tilted {:.1} degrees standing still",
+                tilt(&s)
+            );
+        }
+    }
+    assert!(
+        upright >= 2,
+        "only {upright} upright glasses among the seeds"
+    );
+}
+
+/// On a box, the object's first grasp label overhangs the box's edge so
+/// fingers can close around it from above and below (footnote 2).
+#[test]
+fn a_box_is_set_back_from_the_grasp_label() {
+    let mut lying = 0;
+    for seed in 0..5 {
+        let mut s = build(
+            "stair1",
+            SceneKind::Boxes,
+            ObjectSpec::Class(ObjectClass::Book),
+            seed,
+        );
+        s.run_for(1.0);
+        let b = &s.world.fixtures[0];
+        let top = b.pose.translation.z + b.half_extents.z;
+        if (lowest_z(&s, 0) - top).abs() > 0.004 {
+            // Some seeds stand the book on its tail, 15-28 cm tall on a
+            // box: it falls off whether or not the box is set back.
+            continue;
+        }
+        lying += 1;
+        let pose = s.object_pose(0).unwrap();
+        let label = s.world.objects[0].model.grasps[0].transformed(&pose);
+        let c = label.centre();
+        let beyond = |centre_x: f64, centre_y: f64| {
+            (c.x - centre_x).abs().max((c.y - centre_y).abs()) - b.half_extents.x
+        };
+        let com = pose
+            * s.world.objects[0]
+                .model
+                .mass_properties()
+                .unwrap()
+                .centre_of_mass;
+        let set_back = beyond(b.pose.translation.x, b.pose.translation.y);
+        let centred = beyond(com.x, com.y);
+        assert!(
+            set_back > 0.005 && set_back > centred + 0.005,
+            "seed {seed}: the label's centre is {set_back:.3} m beyond the box's edge, \
+             {centred:.3} m under a box centred on the book"
+        );
+    }
+    assert!(lying >= 3, "only {lying} of 5 books stayed on their boxes");
+}
