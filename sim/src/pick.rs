@@ -186,19 +186,31 @@ pub fn candidates(sim: &Sim, standoff: f64) -> Vec<(usize, GraspTarget)> {
             // Keep the fingertips (and, from the side, the finger edges) off the support.
             let tip_drop = half_len * a.dot(&down).max(0.0)
                 + g.finger_width / 2.0 * (1.0 - a.dot(&down).max(0.0));
-            let lowest = Point3::new(c.x, c.y, c.z.max(support + tip_drop + TIP_CLEARANCE));
             // Grasp shallower if the hand would hit something at full
-            // depth, as long as the part stays between the fingers.
-            // ... and covered by at least MIN_COVER of finger.
+            // depth, as long as the part stays between the fingers and
+            // covered by at least MIN_COVER of finger.
             let shallowest = (half_len - l.radius - MIN_COVER).max(0.0);
-            let depth = (0..=12)
-                .map(|i| i as f64 * 0.005)
-                .filter(|&d| d <= shallowest)
-                .find(|&d| {
-                    let p = lowest - a * d;
-                    !hand_collides(sim, &p, &a, &cl, width, g, standoff_along(&a, g, standoff))
-                });
-            let Some(d) = depth else {
+            // The middle of the label first, then a quarter of the way from
+            // either end (lower on a stem, the palm is further from the bowl).
+            let along = if (l.b - l.a).norm() > 0.01 {
+                &[0.5, 0.25, 0.75][..]
+            } else {
+                &[0.5][..]
+            };
+            let found = along.iter().find_map(|&f| {
+                let c = l.a + (l.b - l.a) * f;
+                let lowest = Point3::new(c.x, c.y, c.z.max(support + tip_drop + TIP_CLEARANCE));
+                (0..=12)
+                    .map(|i| i as f64 * 0.005)
+                    .filter(|&d| d <= shallowest)
+                    .find(|&d| {
+                        let p = lowest - a * d;
+                        let back = standoff_along(&a, g, standoff);
+                        !hand_collides(sim, &p, &a, &cl, width, g, back)
+                    })
+                    .map(|d| (lowest, d))
+            });
+            let Some((lowest, d)) = found else {
                 continue;
             };
             out.push((

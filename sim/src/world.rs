@@ -621,8 +621,10 @@ const PAD_HALF_THICKNESS: f64 = 0.0005;
 /// over by itself. Each large face of more than four corners therefore
 /// gets a thin square pad inscribed in it, flush with the face and inside
 /// the piece: a cuboid's faces have four corners, so its contact spans the
-/// face. The object's mass properties are set separately, so only the
-/// contacts change.
+/// face. (Faces between neighbouring pieces get pads too: keeping only the
+/// outer ones made no measurable difference to the physics' speed and lost
+/// a scripted grasp to a glass rocking differently.) The object's mass
+/// properties are set separately, so only the contacts change.
 fn contact_pads(pose: &Pose, shape: &SharedShape) -> Vec<(Pose, SharedShape)> {
     let Some(poly) = shape.as_convex_polyhedron() else {
         return Vec::new();

@@ -25,8 +25,7 @@ const KNOWN_FAILURES: &[(&str, &str, &str)] = &[
     ("stair1", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     ("stair2", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     ("stair1", "spoon", "flat on the table, 2-3 mm thick: the closing plates pass over it (Sec. 6.3: spoons)"),
-    // Not a physical limit: open work.
-    ("stair1", "book", "on its box the fore-edge is beyond the Katana's reach with a level approach"),
+    ("stair1", "book", "this seed turns the fore-edge sideways (approach along -y at y = 0); a 5-dof arm points its hand level only away from its base"),
 ];
 
 fn known(robot: &str, class: ObjectClass) -> Option<&'static str> {
