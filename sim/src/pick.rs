@@ -761,6 +761,11 @@ pub fn run_pick_observed(
 /// at it (a 5-dof arm reaches low side grasps only further out).
 pub const PLACEMENTS: [f64; 4] = [0.55, 0.7, 0.45, 0.8];
 
+/// Then the same distances this far to either side, degrees: a 5-dof arm
+/// points its hand level only away from its base, so a part that faces
+/// sideways straight ahead faces outwards off to the side.
+pub const PLACEMENT_AZIMUTHS_DEG: [f64; 4] = [45.0, -45.0, 75.0, -75.0];
+
 /// A simulation of `options` with the object placed at the first of
 /// [`PLACEMENTS`] where a grasp can be planned, and that plan.
 pub fn placed_for_pick(
@@ -769,10 +774,24 @@ pub fn placed_for_pick(
     pick: &PickOptions,
 ) -> Result<(Sim, GraspPlan), SimError> {
     let reach = crate::world::reach(robot);
+    let t = &robot.config().table;
+    // Kept this far inside the table's edge, metres.
+    let margin = 0.1;
+    let on_table = |[x, y]: [f64; 2]| {
+        (x - t.centre_xy[0]).abs() <= t.size_xy[0] / 2.0 - margin
+            && (y - t.centre_xy[1]).abs() <= t.size_xy[1] / 2.0 - margin
+    };
+    let spots = std::iter::once(0.0f64)
+        .chain(PLACEMENT_AZIMUTHS_DEG)
+        .flat_map(|deg| {
+            let (s, c) = deg.to_radians().sin_cos();
+            PLACEMENTS.map(|f| [f * reach * c, f * reach * s])
+        })
+        .filter(|&xy| on_table(xy));
     let mut last = None;
-    for f in PLACEMENTS {
+    for xy in spots {
         let mut o = options.clone();
-        o.world.object_xy = Some([f * reach, 0.0]);
+        o.world.object_xy = Some(xy);
         let sim = Sim::new(robot.clone(), o)?;
         match plan(&sim, pick) {
             Ok(p) => return Ok((sim, p)),

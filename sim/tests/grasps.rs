@@ -18,14 +18,13 @@ const KNOWN_FAILURES: &[(&str, &str, &str)] = &[
     ("stair1", "translucent-box", "8-13 cm wide everywhere; the Katana's fingers open 7.5 cm"),
     ("stair1", "plate", "lying flat, its only part narrower than the hand is the rim, which the palm cannot clear"),
     ("stair2", "plate", "lying flat, the rim grasp needs the hand below the table edge the WAM cannot reach"),
-    ("stair1", "bowl", "the rim is the only part that fits the hand and the palm meets the rim first (Sec. 6.3: bowls)"),
     ("stair2", "bowl", "rim grasp from above: the three-finger pair lands on the curved rim and squeezes it out (Sec. 6.3)"),
     ("stair1", "fork", "flat on the table, 2.5 mm thick: the closing plates pass over it"),
     ("stair2", "fork", "flat on the table, 2.5 mm thick: the closing fingers pass over it"),
     ("stair1", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     ("stair2", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     ("stair1", "spoon", "flat on the table, 2-3 mm thick: the closing plates pass over it (Sec. 6.3: spoons)"),
-    ("stair1", "book", "this seed turns the fore-edge sideways (approach along -y at y = 0); a 5-dof arm points its hand level only away from its base"),
+    ("stair1", "book", "its fore-edge on the box needs a level approach 10-17 cm up; at no placement tried does the Katana's IK reach it (best miss 9 cm, 0.31 rad)"),
 ];
 
 fn known(robot: &str, class: ObjectClass) -> Option<&'static str> {
@@ -94,7 +93,7 @@ fn scripted_grasps_succeed_except_where_physics_says_no() {
         );
         // The floor reached so far (the issue asks for all training classes
         // and 12 novel ones; see KNOWN_FAILURES for the gap).
-        let (t_min, n_min) = if *robot == "stair1" { (4, 11) } else { (5, 13) };
+        let (t_min, n_min) = if *robot == "stair1" { (4, 12) } else { (5, 13) };
         assert!(training >= t_min, "{robot}: {training} training classes");
         assert!(novel >= n_min, "{robot}: {novel} novel classes");
     }
