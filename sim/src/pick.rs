@@ -190,6 +190,7 @@ pub fn candidates(sim: &Sim, standoff: f64) -> Vec<(usize, GraspTarget)> {
             // depth, as long as the part stays between the fingers and
             // covered by at least MIN_COVER of finger.
             let shallowest = (half_len - l.radius - MIN_COVER).max(0.0);
+            let back = standoff_along(&a, g, standoff);
             // The middle of the label first, then a quarter of the way from
             // either end (lower on a stem, the palm is further from the bowl).
             let along = if (l.b - l.a).norm() > 0.01 {
@@ -205,7 +206,6 @@ pub fn candidates(sim: &Sim, standoff: f64) -> Vec<(usize, GraspTarget)> {
                     .filter(|&d| d <= shallowest)
                     .find(|&d| {
                         let p = lowest - a * d;
-                        let back = standoff_along(&a, g, standoff);
                         !hand_collides(sim, &p, &a, &cl, width, g, back)
                     })
                     .map(|d| (lowest, d))
@@ -767,7 +767,9 @@ pub const PLACEMENTS: [f64; 4] = [0.55, 0.7, 0.45, 0.8];
 pub const PLACEMENT_AZIMUTHS_DEG: [f64; 4] = [45.0, -45.0, 75.0, -75.0];
 
 /// A simulation of `options` with the object placed at the first of
-/// [`PLACEMENTS`] where a grasp can be planned, and that plan.
+/// [`PLACEMENTS`] (straight ahead, then at each of
+/// [`PLACEMENT_AZIMUTHS_DEG`], on the table) where a grasp can be planned,
+/// and that plan.
 pub fn placed_for_pick(
     robot: &kinematics::Robot,
     options: &crate::SimOptions,
