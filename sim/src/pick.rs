@@ -680,7 +680,8 @@ pub fn run_pick_observed(
     };
     report.plan = Some(plan.clone());
     let steps: Result<(), String> = (|| {
-        gripper(sim, plan.opening, g.max_force, 0.1, obs)?;
+        let stage = |name: &'static str| move |e: String| format!("{name}: {e}");
+        gripper(sim, plan.opening, g.max_force, 0.1, obs).map_err(stage("opening"))?;
         let mut to_pre = Vec::new();
         to_pre.extend(plan.above.clone());
         if let Some(a) = &plan.above {
@@ -688,18 +689,18 @@ pub fn run_pick_observed(
         } else {
             to_pre.push(plan.pregrasp.clone());
         }
-        move_through(sim, 1, &to_pre, obs)?;
+        move_through(sim, 1, &to_pre, obs).map_err(stage("to the pre-grasp"))?;
         let down = cartesian_path(sim, &plan.target, &plan.pregrasp, &plan.grasp, 4);
-        move_through(sim, 2, &down, obs)?;
+        move_through(sim, 2, &down, obs).map_err(stage("approach"))?;
         // Close all the way: the fingers stop on the object, squeezing
         // with the force limit.
-        gripper(sim, 0.0, grip_force(sim, &g), 1.0, obs)?;
+        gripper(sim, 0.0, grip_force(sim, &g), 1.0, obs).map_err(stage("closing"))?;
         let up_target = GraspTarget {
             closing: None,
             ..plan.target
         };
         let up = cartesian_path(sim, &up_target, &plan.grasp, &plan.lifted, 6);
-        move_through(sim, 3, &up, obs)
+        move_through(sim, 3, &up, obs).map_err(stage("lift"))
     })();
     if let Err(e) = steps {
         report.reason = e;

@@ -262,23 +262,15 @@ pub struct World {
     pub fixtures: Vec<Fixture>,
 }
 
-/// The arm's reach from the shoulder: the lengths of the DH rows after the
-/// first plus the tool offset.
+/// The arm's reach from the shoulder ([`Robot::shoulder_reach`]).
 pub fn reach(robot: &Robot) -> f64 {
-    let c = robot.config();
-    let rows: f64 = c
-        .joints
-        .iter()
-        .skip(1)
-        .map(|j| j.dh.a.abs() + j.dh.d.abs())
-        .sum();
-    rows + Vector3::from(c.tool.xyz).norm()
+    robot.shoulder_reach()
 }
 
-/// Where the target object goes by default: straight ahead at a bit over
-/// half the reach, where a top-down grasp leaves the arm room to bend.
+/// Where the target object goes by default ([`Robot::work_xy`]; the planner's
+/// dishwasher scene puts its rack there too).
 pub fn default_object_xy(robot: &Robot) -> [f64; 2] {
-    [0.55 * reach(robot), 0.0]
+    robot.work_xy()
 }
 
 fn static_box(physics: &mut Physics, f: &Fixture) {
@@ -385,45 +377,21 @@ impl World {
                 placements.push((target, x, y, top, Some(pose)));
             }
             SceneKind::Dishwasher => {
-                let floor = t.top_z + 0.03;
-                let (hx, hy, wall_h) = (0.17, 0.24, 0.08);
-                let wire = 0.003;
-                let mut id = FIRST_FIXTURE_ID;
-                let mut add = |c: Vector3<f64>, he: Vector3<f64>| {
-                    fixtures.push(axis_box(id, c, he, true));
-                    id += 1;
-                };
-                // Floor, four walls, and two rows of tines between the slots.
-                add(
-                    Vector3::new(x0, y0, floor - wire),
-                    Vector3::new(hx, hy, wire),
-                );
-                for s in [-1.0, 1.0] {
-                    add(
-                        Vector3::new(x0 + s * hx, y0, floor + wall_h / 2.0),
-                        Vector3::new(wire, hy, wall_h / 2.0),
-                    );
-                    add(
-                        Vector3::new(x0, y0 + s * hy, floor + wall_h / 2.0),
-                        Vector3::new(hx, wire, wall_h / 2.0),
-                    );
-                }
-                for s in [-1.0, 1.0] {
-                    for k in 0..5 {
-                        let tx = x0 - hx + (k as f64 + 0.5) * (2.0 * hx / 5.0);
-                        add(
-                            Vector3::new(tx, y0 + s * 0.08, floor + 0.025),
-                            Vector3::new(wire, wire, 0.025),
-                        );
-                    }
+                let floor = objects::fixtures::rack_floor(t.top_z);
+                for (k, b) in objects::fixtures::dishwasher_rack([x0, y0], t.top_z)
+                    .into_iter()
+                    .enumerate()
+                {
+                    let id = FIRST_FIXTURE_ID + k as u32;
+                    fixtures.push(axis_box(id, b.centre, b.half_extents, true));
                 }
                 placements.push((target, x0, y0, floor, None));
                 // Other items in the outer slots.
                 let others = [ObjectClass::Mug, ObjectClass::Plate, ObjectClass::Bowl];
-                for (k, s) in [-1.0, 1.0].into_iter().enumerate() {
+                for (k, dy) in objects::fixtures::RACK_SLOTS_Y[1..].iter().enumerate() {
                     let c = others[rng.gen_range(0..others.len())];
                     let m = c.sample_seeded(opts.seed.wrapping_add(1000 + k as u64));
-                    placements.push((m, x0, y0 + s * 0.16, floor, None));
+                    placements.push((m, x0, y0 + dy, floor, None));
                 }
             }
         }

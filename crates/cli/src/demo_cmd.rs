@@ -16,7 +16,7 @@ use lcmtypes::stair::{
     plan_request_t, plan_result_t, sim_ground_truth_t,
 };
 use nalgebra::{Isometry3, Point3};
-use nodes::executive::{ExecutiveConfig, StackChannels};
+use nodes::executive::{ExecutiveConfig, GraspChoice, StackChannels};
 use serde_json::json;
 
 use crate::launch::{self, ProcessSpec, Supervisor};
@@ -47,6 +47,11 @@ pub struct ExecutiveArgs {
     /// Seconds to wait for the planner's answer (default 30).
     #[arg(long)]
     pub plan_timeout: Option<f64>,
+    /// With several objects: hand the planner the most accessible
+    /// hypothesis first (Sec. 6.3: height, distance to the arm, clearance
+    /// from this planning scene's obstacles) instead of the best scored.
+    #[arg(long, value_name = "SCENE")]
+    pub most_accessible_in: Option<String>,
 }
 
 /// A timeout flag's value: finite seconds > 0.
@@ -83,6 +88,12 @@ pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
         robot: args.robot.clone(),
         hold_seconds: args.hold,
         retries: args.retries,
+        choice: match &args.most_accessible_in {
+            Some(scene) => GraspChoice::MostAccessible {
+                scene: scene.clone(),
+            },
+            None => GraspChoice::BestScore,
+        },
         ..ExecutiveConfig::default()
     };
     if let Some(p) = &args.look_at {
@@ -191,8 +202,12 @@ struct Trial {
     error: Option<f64>,
     /// The simulator's judgement: lifted and in the hand at the end.
     lifted: bool,
-    /// How far the object rose from its resting pose, metres.
+    /// How far the object rose from its resting pose, metres (the lifted
+    /// one's, else the target's).
     rise: Option<f64>,
+    /// The ground truth's name of the object lifted, if any (in a rack it
+    /// may be another item than the target).
+    picked: Option<String>,
     duration: f64,
     stages: Stages,
 }
@@ -576,19 +591,21 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             args.scene.clone(),
         ],
     ))?;
-    sup.start(node(
-        "executive",
-        vec![
-            "node".into(),
-            "executive".into(),
-            "--robot".into(),
-            args.robot.clone(),
-            "--look-at".into(),
-            look_at,
-            "--hold".into(),
-            args.hold.to_string(),
-        ],
-    ))?;
+    let mut executive = vec![
+        "node".into(),
+        "executive".into(),
+        "--robot".into(),
+        args.robot.clone(),
+        "--look-at".into(),
+        look_at,
+        "--hold".into(),
+        args.hold.to_string(),
+    ];
+    // A rack holds several items: Sec. 6.3 takes the most accessible.
+    if args.scene == "dishwasher" {
+        executive.extend(["--most-accessible-in".into(), "dishwasher".into()]);
+    }
+    sup.start(node("executive", executive))?;
 
     let lcm = Lcm::new(&url)?;
     let ch = robot.config().channels.clone();
@@ -637,7 +654,10 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             trial.error.map_or(String::new(), |e| format!(
                 ", grasp point {:.1} cm from the label",
                 e * 100.0
-            ))
+            )) + &trial
+                .picked
+                .as_ref()
+                .map_or(String::new(), |p| format!(", the simulator saw {p} lifted"))
         );
         eprintln!(
             "demo: trial {k}: {:.1} s wall: {}",
@@ -742,37 +762,46 @@ fn run_trial(
         }
     };
     // The simulator's judgement, at the end of the hold (Sec. 6: lifted by
-    // about 1 ft and still in the hand).
-    let rise = match (first_truth.objects.first(), last_truth.objects.first()) {
-        (Some(o0), Some(o1)) => match (
-            camera::pose_from_lcm(&o0.pose),
-            camera::pose_from_lcm(&o1.pose),
-        ) {
-            (Ok(a), Ok(b)) => Some(b.translation.z - a.translation.z),
-            _ => None,
-        },
-        _ => None,
-    };
-    let (lifted, error) = match (
-        &result,
-        first_truth.objects.first(),
-        last_truth.objects.first(),
-    ) {
-        (Some(r), Some(o0), Some(o1)) => {
-            let p0 = camera::pose_from_lcm(&o0.pose).ok();
-            let p1 = camera::pose_from_lcm(&o1.pose).ok();
-            let lifted = match (p0, p1) {
-                (Some(a), Some(b)) => b.translation.z - a.translation.z > 0.2 && o1.in_hand,
-                _ => false,
-            };
-            let error = if r.grasp.position.iter().all(|c| c.is_finite()) {
-                label_error(object, seed, p0, &Point3::from(r.grasp.position))
-            } else {
-                None
-            };
-            (lifted, error)
+    // about 1 ft and still in the hand). With several objects (a rack) the
+    // executive may take any of them: the one that rose and is in the hand.
+    let rises: Vec<Option<f64>> = first_truth
+        .objects
+        .iter()
+        .zip(&last_truth.objects)
+        .map(|(o0, o1)| {
+            match (
+                camera::pose_from_lcm(&o0.pose),
+                camera::pose_from_lcm(&o1.pose),
+            ) {
+                (Ok(a), Ok(b)) => Some(b.translation.z - a.translation.z),
+                _ => None,
+            }
+        })
+        .collect();
+    let picked = last_truth
+        .objects
+        .iter()
+        .zip(&rises)
+        .position(|(o, r)| o.in_hand && r.is_some_and(|r| r > 0.2));
+    let lifted = result.is_some() && picked.is_some();
+    let rise = rises.get(picked.unwrap_or(0)).copied().flatten();
+    let error = match &result {
+        Some(r) if r.grasp.position.iter().all(|c| c.is_finite()) => {
+            let poses: Vec<Option<Isometry3<f64>>> = first_truth
+                .objects
+                .iter()
+                .map(|o| camera::pose_from_lcm(&o.pose).ok())
+                .collect();
+            label_error(
+                robot,
+                args,
+                object,
+                seed,
+                &poses,
+                &Point3::from(r.grasp.position),
+            )
         }
-        _ => (false, None),
+        _ => None,
     };
     let (outcome, message) = match result {
         Some(r) => (r.outcome, r.message),
@@ -795,6 +824,9 @@ fn run_trial(
         error,
         lifted,
         rise,
+        picked: picked
+            .and_then(|i| last_truth.objects.get(i))
+            .map(|o| o.name.clone()),
         duration,
         stages,
     })
@@ -808,20 +840,34 @@ fn check_processes(sup: &mut Supervisor) -> Result<()> {
     Ok(())
 }
 
-/// Distance from `point` to the nearest grasp label of the trial's object.
+/// Distance from `point` to the nearest grasp label of any object of the
+/// trial's scene (the target, and in a rack the other items), each at its
+/// pose in `poses` (the ground truth's order, which is the world's).
 fn label_error(
+    robot: &Robot,
+    args: &DemoArgs,
     object: &str,
     seed: u64,
-    pose: Option<Isometry3<f64>>,
+    poses: &[Option<Isometry3<f64>>],
     point: &Point3<f64>,
 ) -> Option<f64> {
     let spec: sim::ObjectSpec = object.parse().ok()?;
-    let model = spec.model(seed).ok()?;
-    let pose = pose?;
-    model
-        .grasps
+    let scene: sim::SceneKind = args.scene.parse().ok()?;
+    // The same options as the trial's simulator, so the same models.
+    let world = sim::world::World::build(robot, &sim::world::WorldOptions::new(scene, spec, seed))
+        .map_err(|e| tracing::warn!("demo: cannot rebuild the scene's objects for the error: {e}"))
+        .ok()?;
+    world
+        .objects
         .iter()
-        .map(|g| distance_to_segment(point, &(pose * g.a), &(pose * g.b)))
+        .zip(poses)
+        .filter_map(|(o, pose)| Some((o, (*pose)?)))
+        .flat_map(|(o, pose)| {
+            o.model
+                .grasps
+                .iter()
+                .map(move |g| distance_to_segment(point, &(pose * g.a), &(pose * g.b)))
+        })
         .min_by(|a, b| a.total_cmp(b))
 }
 
@@ -864,7 +910,7 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
             json!({
                 "object": t.object, "seed": t.seed, "outcome": outcome_name(t.outcome),
                 "message": t.message, "grasp_error_m": t.error, "sim_lifted": t.lifted,
-                "object_rise_m": t.rise,
+                "object_rise_m": t.rise, "picked": t.picked,
                 "duration_s": t.duration,
                 "stages_s": {
                     "views": t.stages.views, "detect_locate": t.stages.locate,

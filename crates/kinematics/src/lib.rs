@@ -168,6 +168,26 @@ impl Robot {
         &self.tool
     }
 
+    /// The arm's reach from the shoulder: the lengths of the DH rows after
+    /// the first plus the tool offset, metres.
+    pub fn shoulder_reach(&self) -> f64 {
+        let c = &self.config;
+        let rows: f64 = c
+            .joints
+            .iter()
+            .skip(1)
+            .map(|j| j.dh.a.abs() + j.dh.d.abs())
+            .sum();
+        rows + Vector3::from(c.tool.xyz).norm()
+    }
+
+    /// Where the work goes by default (the simulator's object, the
+    /// dishwasher rack): straight ahead at a bit over half the reach, where
+    /// a top-down grasp leaves the arm room to bend. Base frame x, y.
+    pub fn work_xy(&self) -> [f64; 2] {
+        [0.55 * self.shoulder_reach(), 0.0]
+    }
+
     /// Checks the length and finiteness of `q` (not the limits).
     pub fn check_shape(&self, q: &[f64]) -> Result<(), KinematicsError> {
         if q.len() != self.dof() {

@@ -88,6 +88,20 @@ pub struct ExecutiveConfig {
     /// Hypotheses tried after a failed grasp.
     pub retries: usize,
     pub max_hypotheses: i32,
+    /// Which of the locator's hypotheses the planner gets first.
+    pub choice: GraspChoice,
+}
+
+/// How the executive orders the locator's hypotheses before planning (the
+/// planner takes the first it can reach).
+#[derive(Debug, Clone, PartialEq)]
+pub enum GraspChoice {
+    /// The locator's order: best Eq. 9 score first.
+    BestScore,
+    /// Sec. 6.3 with several objects: the most accessible first by height,
+    /// distance to the arm and clearance from the obstacles of this
+    /// planning scene (`planner::scenes`), see `planner::accessibility`.
+    MostAccessible { scene: String },
 }
 
 impl Default for ExecutiveConfig {
@@ -113,6 +127,7 @@ impl Default for ExecutiveConfig {
             grip_force: 15.0,
             retries: 1,
             max_hypotheses: 5,
+            choice: GraspChoice::BestScore,
         }
     }
 }
@@ -308,6 +323,9 @@ pub struct Executive<'a> {
     plans: Subscription<plan_result_t>,
     last_status: Option<arm_status_t>,
     next_plan_id: i64,
+    /// The obstacles accessibility is measured against, for
+    /// [`GraspChoice::MostAccessible`].
+    obstacles: Option<planner::CollisionWorld>,
 }
 
 impl<'a> Executive<'a> {
@@ -337,6 +355,13 @@ impl<'a> Executive<'a> {
             kinematics::CameraParent::Tool => wrist_viewpoints(&robot, &cfg, &camera)?,
             kinematics::CameraParent::Base => Vec::new(),
         };
+        let obstacles = match &cfg.choice {
+            GraspChoice::BestScore => None,
+            GraspChoice::MostAccessible { scene } => Some(
+                planner::scenes::world(&robot, scene, 0.0)
+                    .map_err(|e| ExecutiveError::Config(format!("grasp choice: {e}")))?,
+            ),
+        };
         let ch = robot.config().channels.clone();
         Ok(Self {
             status: lcm.subscribe(&ch.arm_status, 8)?,
@@ -350,6 +375,7 @@ impl<'a> Executive<'a> {
             viewpoints,
             last_status: None,
             next_plan_id: 1,
+            obstacles,
         })
     }
 
@@ -745,6 +771,29 @@ impl<'a> Executive<'a> {
         result
     }
 
+    /// The hypotheses in the order [`ExecutiveConfig::choice`] asks for.
+    fn ordered(
+        &self,
+        hypotheses: Vec<grasp_hypothesis_t>,
+    ) -> Result<Vec<grasp_hypothesis_t>, StepFailure> {
+        let Some(world) = &self.obstacles else {
+            return Ok(hypotheses);
+        };
+        let n = hypotheses.len();
+        let ordered = most_accessible_first(&self.robot, world, hypotheses)
+            .map_err(|e| fail(pick_result_t::OUTCOME_FAULT, format!("grasp choice: {e}")))?;
+        if let Some((h, a)) = ordered.first() {
+            tracing::info!(
+                "executive: most accessible of {n} hypotheses (log-likelihood {:.2}): {:.3} m up, {:.3} m out, {:.3} m clear",
+                h.log_likelihood,
+                a.height,
+                a.distance,
+                a.clearance
+            );
+        }
+        Ok(ordered.into_iter().map(|(h, _)| h).collect())
+    }
+
     fn pick(
         &mut self,
         request: &pick_request_t,
@@ -775,7 +824,7 @@ impl<'a> Executive<'a> {
                 format!("the locator found no grasp point in {} views", views.len()),
             ));
         }
-        let mut remaining = hypotheses;
+        let mut remaining = self.ordered(hypotheses)?;
         let mut last_failure = None;
         for attempt in 0..=self.cfg.retries {
             if remaining.is_empty() {
@@ -821,6 +870,26 @@ impl<'a> Executive<'a> {
             )
         }))
     }
+}
+
+/// `hypotheses` most accessible first (Sec. 6.3, `planner::accessibility`
+/// with its default weights) against `world`'s obstacles, each with its
+/// terms; ties keep the locator's order.
+pub fn most_accessible_first(
+    robot: &Robot,
+    world: &planner::CollisionWorld,
+    hypotheses: Vec<grasp_hypothesis_t>,
+) -> Result<Vec<(grasp_hypothesis_t, planner::Accessibility)>, planner::PlanError> {
+    let weights = planner::AccessibilityWeights::default();
+    let mut scored = hypotheses
+        .into_iter()
+        .map(|h| {
+            let p = Point3::new(h.position[0], h.position[1], h.position[2]);
+            planner::accessibility(robot, world, &p, &weights).map(|a| (h, a))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    scored.sort_by(|a, b| b.1.score.total_cmp(&a.1.score));
+    Ok(scored)
 }
 
 /// Serves pick requests until `stop` is set.
@@ -908,6 +977,52 @@ fn now_utime() -> i64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_unknown_scene_for_the_grasp_choice_is_refused_at_start() {
+        let lcm = Lcm::new("memq://").unwrap();
+        let cfg = ExecutiveConfig {
+            choice: GraspChoice::MostAccessible {
+                scene: "kitchen".into(),
+            },
+            ..ExecutiveConfig::default()
+        };
+        let e = Executive::new(&lcm, cfg)
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(e.contains("grasp choice") && e.contains("kitchen"), "{e}");
+    }
+
+    #[test]
+    fn most_accessible_hypotheses_go_first_and_a_nan_one_is_an_error() {
+        let robot = Robot::load("stair1").unwrap();
+        let world = planner::scenes::world(&robot, "dishwasher", 0.0).unwrap();
+        let (x0, y0) = planner::scenes::work_centre(&robot);
+        let top = robot.config().table.top_z;
+        let at = |x: f64, z: f64, ll: f64| grasp_hypothesis_t {
+            position: [x, y0, top + z],
+            log_likelihood: ll,
+            ..empty_hypothesis()
+        };
+        // The locator's best is low in the rack; a slightly worse one is
+        // 6 cm higher on an item standing in it.
+        let hyps = vec![
+            at(x0, 0.05, -1.0),
+            at(x0, 0.11, -1.5),
+            at(x0 + 0.05, 0.05, -2.0),
+        ];
+        let order = most_accessible_first(&robot, &world, hyps.clone()).unwrap();
+        let lls: Vec<f64> = order.iter().map(|(h, _)| h.log_likelihood).collect();
+        assert_eq!(lls, vec![-1.5, -1.0, -2.0]);
+        assert!(order[0].1.height > order[1].1.height);
+        let mut bad = hyps;
+        bad[2].position[0] = f64::NAN;
+        let e = most_accessible_first(&robot, &world, bad)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("expected finite"), "{e}");
+    }
 
     #[test]
     fn katana_viewpoints_see_the_work_point_from_different_elevations() {

@@ -33,6 +33,7 @@ use nalgebra::{Isometry3, Point3, Unit, UnitQuaternion, Vector3};
 use render::{Material, Mesh, Part, SceneObject};
 
 mod classes;
+pub mod fixtures;
 pub mod font;
 mod io;
 pub mod meshgen;

@@ -4,11 +4,13 @@
 //!
 //! * [`world`]: parry3d collision world (table, obstacles, arm capsules,
 //!   hand boxes, the target the fingers may touch), clearance queries.
+//! * [`accessibility`]: Sec. 6.3's choice of the most accessible grasp point.
 //! * [`grasp`]: downward/outward/tilted approaches and the wrist angle.
 //! * [`plan`]: [`Planner::plan_pick`], the whole pipeline, with a reason
 //!   for every failure.
 //! * [`trajectory`]: limits-respecting timing and the wire form.
 
+pub mod accessibility;
 pub mod grasp;
 pub mod picture;
 pub mod plan;
@@ -16,6 +18,9 @@ pub mod scenes;
 pub mod trajectory;
 pub mod world;
 
+pub use accessibility::{
+    accessibility, most_accessible_first, Accessibility, AccessibilityWeights,
+};
 pub use grasp::{ApproachKind, GraspPose};
 pub use plan::{PickPlan, Planner, PlannerOptions};
 pub use trajectory::{Trajectory, TrajectoryPoint};

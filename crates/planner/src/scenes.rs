@@ -10,11 +10,12 @@ use crate::PlanError;
 
 pub const SCENES: [&str; 3] = ["table", "clutter", "dishwasher"];
 
-/// Where the scenes put their centre: in front of the base, at a distance
-/// both arms reach comfortably.
+/// Where the scenes put their centre: where the simulator puts its object
+/// and rack by default ([`Robot::work_xy`]), so that planning and the
+/// simulated robot see the same layout.
 pub fn work_centre(robot: &Robot) -> (f64, f64) {
-    let t = &robot.config().table;
-    (t.centre_xy[0].min(0.45), t.centre_xy[1])
+    let [x, y] = robot.work_xy();
+    (x, y)
 }
 
 /// The collision world of a named scene.
@@ -53,47 +54,19 @@ pub fn clutter_world(robot: &Robot, margin: f64) -> CollisionWorld {
     w
 }
 
-/// A dishwasher-like rack of thin wire bars on the table: floor, four
-/// walls and two rows of upright tines.
+/// The simulator's dishwasher rack (`objects::fixtures::dishwasher_rack`)
+/// where the simulator puts it by default, [`work_centre`]: planning
+/// against the obstacles the robot will meet.
 pub fn rack_world(robot: &Robot, margin: f64) -> CollisionWorld {
     let mut w = CollisionWorld::with_table(robot, margin);
     let top = robot.config().table.top_z;
     let (x0, y0) = work_centre(robot);
-    let (hx, hy, wall_h, wire) = (0.17, 0.24, 0.08, 0.003);
-    let floor = top + 0.03;
-    let mut add = |name: String, c: Vector3<f64>, he: Vector3<f64>| {
+    for b in objects::fixtures::dishwasher_rack([x0, y0], top) {
         w.add(Obstacle::cuboid(
-            name,
-            Isometry3::translation(c.x, c.y, c.z),
-            he,
+            b.name,
+            Isometry3::translation(b.centre.x, b.centre.y, b.centre.z),
+            b.half_extents,
         ));
-    };
-    add(
-        "rack floor".into(),
-        Vector3::new(x0, y0, floor - wire),
-        Vector3::new(hx, hy, wire),
-    );
-    for (k, s) in [-1.0, 1.0].into_iter().enumerate() {
-        add(
-            format!("rack wall x{k}"),
-            Vector3::new(x0 + s * hx, y0, floor + wall_h / 2.0),
-            Vector3::new(wire, hy, wall_h / 2.0),
-        );
-        add(
-            format!("rack wall y{k}"),
-            Vector3::new(x0, y0 + s * hy, floor + wall_h / 2.0),
-            Vector3::new(hx, wire, wall_h / 2.0),
-        );
-    }
-    for (row, s) in [-0.5, 0.5].into_iter().enumerate() {
-        for k in 0..8 {
-            let tx = x0 - hx + (k as f64 + 0.5) * (2.0 * hx / 8.0);
-            add(
-                format!("rack tine {row}.{k}"),
-                Vector3::new(tx, y0 + s * hy, floor + 0.06),
-                Vector3::new(wire, wire, 0.06),
-            );
-        }
     }
     w
 }

@@ -168,6 +168,22 @@ impl CollisionWorld {
         self.margin
     }
 
+    /// Distance from `p` to the nearest obstacle that `counts`, metres (0
+    /// inside one; infinite when none counts). The target is not an
+    /// obstacle here.
+    pub fn distance_to_obstacles(
+        &self,
+        p: &Point3<f64>,
+        counts: impl Fn(&Obstacle) -> bool,
+    ) -> f64 {
+        let q = convert::point(p);
+        self.obstacles
+            .iter()
+            .filter(|o| counts(o))
+            .map(|o| o.shape.distance_to_point(&o.parry_pose, q, true) as f64)
+            .fold(f64::INFINITY, f64::min)
+    }
+
     fn place<'r>(
         &self,
         robot: &'r Robot,
