@@ -222,16 +222,9 @@ impl Planner {
     pub fn reach(&self) -> (Point3<f64>, f64) {
         let cfg = self.robot.config();
         let shoulder = self.robot.chain_base() * Point3::new(0.0, 0.0, cfg.joints[0].dh.d);
-        let links: f64 = cfg
-            .joints
-            .iter()
-            .skip(1)
-            .map(|j| j.dh.a.abs() + j.dh.d.abs())
-            .sum();
-        let first = cfg.joints[0].dh.a.abs();
         (
             shoulder,
-            links + first + self.robot.tool_offset().translation.vector.norm(),
+            self.robot.shoulder_reach() + cfg.joints[0].dh.a.abs(),
         )
     }
 
