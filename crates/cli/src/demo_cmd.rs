@@ -52,6 +52,10 @@ pub struct ExecutiveArgs {
     /// from this planning scene's obstacles) instead of the best scored.
     #[arg(long, value_name = "SCENE")]
     pub most_accessible_in: Option<String>,
+    /// After each successful pick, set the object down with the grasp
+    /// centre here (base frame x,y,z) and let go (Sec. 6.3's unloading).
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
+    pub put_away_at: Option<String>,
 }
 
 /// A timeout flag's value: finite seconds > 0.
@@ -99,6 +103,9 @@ pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
     if let Some(p) = &args.look_at {
         cfg.look_at = parse_point(p, "--look-at")?;
     }
+    if let Some(p) = &args.put_away_at {
+        cfg.put_away_at = Some(parse_point(p, "--put-away-at")?);
+    }
     cfg.image_timeout = seconds(args.image_timeout, "--image-timeout", cfg.image_timeout)?;
     cfg.locate_timeout = seconds(args.locate_timeout, "--locate-timeout", cfg.locate_timeout)?;
     cfg.plan_timeout = seconds(args.plan_timeout, "--plan-timeout", cfg.plan_timeout)?;
@@ -120,7 +127,9 @@ pub struct DemoArgs {
     #[arg(long, default_value = "stair1")]
     robot: String,
     /// Object to pick: a class name or an .obj/.stl file (default: the five
-    /// training classes in turn, then the novel objects).
+    /// training classes in turn, then the novel objects; in the dishwasher,
+    /// Table 2's plate, bowl, mug and wine glass in the rack's middle slot,
+    /// two other items beside it, unloaded one by one).
     #[arg(long)]
     object: Option<String>,
     /// Picks to perform.
@@ -218,6 +227,81 @@ struct Trial {
 /// counting algorithm), the planner's replies (summed over attempts), and
 /// the rest (executing, closing, lifting, the hold, retries).
 #[derive(Debug, Clone, Default, PartialEq)]
+/// Per object of the scene, the longest time it was held lifted: in the
+/// hand and more than [`HoldWatch::LIFTED`] above where it started, in
+/// simulated time (the ground truth's utime), as Sec. 6 judges a pick.
+struct HoldWatch {
+    names: Vec<String>,
+    start_z: Vec<Option<f64>>,
+    since: Vec<Option<i64>>,
+    longest: Vec<f64>,
+    last_rise: Vec<Option<f64>>,
+    best_rise: Vec<Option<f64>>,
+}
+
+impl HoldWatch {
+    /// Rise that counts as lifted, metres (the paper lifts about 0.3 m).
+    const LIFTED: f64 = 0.2;
+
+    fn new(first: &sim_ground_truth_t) -> Self {
+        let n = first.objects.len();
+        Self {
+            names: first.objects.iter().map(|o| o.name.clone()).collect(),
+            start_z: first
+                .objects
+                .iter()
+                .map(|o| camera::pose_from_lcm(&o.pose).ok().map(|p| p.translation.z))
+                .collect(),
+            since: vec![None; n],
+            longest: vec![0.0; n],
+            last_rise: vec![None; n],
+            best_rise: vec![None; n],
+        }
+    }
+
+    fn observe(&mut self, t: &sim_ground_truth_t) {
+        for (i, o) in t.objects.iter().enumerate().take(self.names.len()) {
+            let rise = match (self.start_z[i], camera::pose_from_lcm(&o.pose)) {
+                (Some(z0), Ok(p)) => Some(p.translation.z - z0),
+                _ => None,
+            };
+            self.last_rise[i] = rise;
+            if o.in_hand && rise.is_some_and(|r| r > Self::LIFTED) {
+                let since = *self.since[i].get_or_insert(t.utime);
+                let held = (t.utime - since) as f64 * 1e-6;
+                self.longest[i] = self.longest[i].max(held);
+                let r = rise.unwrap_or(0.0);
+                self.best_rise[i] = Some(self.best_rise[i].map_or(r, |b| b.max(r)));
+            } else {
+                self.since[i] = None;
+            }
+        }
+    }
+
+    /// The object held lifted longest and for how long, seconds, if any was.
+    fn longest(&self) -> Option<(usize, f64)> {
+        self.longest
+            .iter()
+            .copied()
+            .enumerate()
+            .filter(|&(_, s)| s > 0.0)
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+    }
+
+    /// How far object `i` rose: the most while held, else where it is now.
+    fn rise(&self, i: usize) -> Option<f64> {
+        self.best_rise
+            .get(i)
+            .copied()
+            .flatten()
+            .or(self.last_rise.get(i).copied().flatten())
+    }
+
+    fn name(&self, i: usize) -> Option<String> {
+        self.names.get(i).cloned()
+    }
+}
+
 struct Stages {
     views: Option<f64>,
     locate: Option<f64>,
@@ -354,6 +438,11 @@ fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64
 fn object_for_trial(args: &DemoArgs, k: usize) -> String {
     if let Some(o) = &args.object {
         return o.clone();
+    }
+    if args.scene == "dishwasher" {
+        // Table 2's classes, one in the rack's middle slot per trial.
+        let rack = ["plate", "bowl", "mug", "wine-glass"];
+        return rack[k % rack.len()].to_string();
     }
     let mut names: Vec<&str> = objects::ObjectClass::TRAINING
         .iter()
@@ -601,9 +690,19 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         "--hold".into(),
         args.hold.to_string(),
     ];
-    // A rack holds several items: Sec. 6.3 takes the most accessible.
-    if args.scene == "dishwasher" {
-        executive.extend(["--most-accessible-in".into(), "dishwasher".into()]);
+    // A rack holds several items: Sec. 6.3 takes the most accessible, sets
+    // it down on the table to the rack's right, and unloads the next.
+    let unloading = args.scene == "dishwasher";
+    if unloading {
+        let (x0, y0) = planner::scenes::work_centre(&robot);
+        let right = y0 - objects::fixtures::RACK_HALF_SIZE[1] - 0.12;
+        let put_away = [x0 - 0.1, right, robot.config().table.top_z + 0.15];
+        executive.extend([
+            "--most-accessible-in".into(),
+            "dishwasher".into(),
+            "--put-away-at".into(),
+            format!("{},{},{}", put_away[0], put_away[1], put_away[2]),
+        ]);
     }
     sup.start(node("executive", executive))?;
 
@@ -643,28 +742,49 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             ],
             restart: false,
         })?;
-        let trial = run_trial(
-            &lcm, &mut sup, &status, &truth, &results, &mut watch, args, &robot, &object, seed, k,
-        )?;
+        // One pick per trial; in a rack, one per item, the scene changing
+        // as items come out (Sec. 6.3).
+        let picks = if unloading {
+            objects::fixtures::RACK_SLOTS_Y.len()
+        } else {
+            1
+        };
+        for j in 0..picks {
+            let label = if unloading {
+                format!("trial {k} pick {j}")
+            } else {
+                format!("trial {k}")
+            };
+            let request_id = (k * picks + j) as i64 + 1;
+            let trial = run_trial(
+                &lcm, &mut sup, &status, &truth, &results, &mut watch, args, &robot, &object, seed,
+                request_id, &label,
+            )?;
+            eprintln!(
+                "demo: {label}: {} ({}){}",
+                outcome_name(trial.outcome),
+                trial.message,
+                trial.error.map_or(String::new(), |e| format!(
+                    ", grasp point {:.1} cm from the label",
+                    e * 100.0
+                )) + &trial
+                    .picked
+                    .as_ref()
+                    .map_or(String::new(), |p| format!(", the simulator saw {p} lifted"))
+            );
+            eprintln!(
+                "demo: {label}: {:.1} s wall: {}",
+                trial.duration,
+                trial.stages.describe()
+            );
+            let faulted = trial.outcome == pick_result_t::OUTCOME_FAULT;
+            trials.push(trial);
+            // A faulted arm waits for its operator: no more picks here.
+            if faulted || stop.load(Ordering::Relaxed) {
+                break;
+            }
+        }
         sup.stop(&sim_name);
-        eprintln!(
-            "demo: trial {k}: {} ({}){}",
-            outcome_name(trial.outcome),
-            trial.message,
-            trial.error.map_or(String::new(), |e| format!(
-                ", grasp point {:.1} cm from the label",
-                e * 100.0
-            )) + &trial
-                .picked
-                .as_ref()
-                .map_or(String::new(), |p| format!(", the simulator saw {p} lifted"))
-        );
-        eprintln!(
-            "demo: trial {k}: {:.1} s wall: {}",
-            trial.duration,
-            trial.stages.describe()
-        );
-        trials.push(trial);
         // Ctrl-C reaches the logger too, which then ends cleanly.
         if let Some(r) = recorder.as_mut().filter(|_| !stop.load(Ordering::Relaxed)) {
             r.check()?;
@@ -700,7 +820,8 @@ fn run_trial(
     robot: &Robot,
     object: &str,
     seed: u64,
-    k: usize,
+    request_id: i64,
+    label: &str,
 ) -> Result<Trial> {
     // Forget what the previous trial's simulator said.
     while status.try_recv().is_some() {}
@@ -712,7 +833,7 @@ fn run_trial(
     while first_truth.is_none() {
         if Instant::now() > deadline {
             bail!(
-                "trial {k}: the simulator sent no ground truth on {} within 120 s",
+                "{label}: the simulator sent no ground truth on {} within 120 s",
                 robot.config().channels.ground_truth
             );
         }
@@ -730,7 +851,6 @@ fn run_trial(
             first_truth = t.message;
         }
     }
-    let request_id = k as i64 + 1;
     watch.begin(request_id);
     lcm.publish(
         "PICK_REQUEST",
@@ -744,11 +864,11 @@ fn run_trial(
             },
         },
     )?;
-    let mut last_truth = first_truth.clone();
+    let mut held = HoldWatch::new(&first_truth);
     let deadline = Instant::now() + Duration::from_secs_f64(args.pick_timeout);
     let result = loop {
         while let Some(Ok(t)) = truth.try_recv() {
-            last_truth = t.message;
+            held.observe(&t.message);
         }
         if Instant::now() > deadline {
             break None;
@@ -761,31 +881,16 @@ fn run_trial(
             _ => {}
         }
     };
-    // The simulator's judgement, at the end of the hold (Sec. 6: lifted by
-    // about 1 ft and still in the hand). With several objects (a rack) the
-    // executive may take any of them: the one that rose and is in the hand.
-    let rises: Vec<Option<f64>> = first_truth
-        .objects
-        .iter()
-        .zip(&last_truth.objects)
-        .map(|(o0, o1)| {
-            match (
-                camera::pose_from_lcm(&o0.pose),
-                camera::pose_from_lcm(&o1.pose),
-            ) {
-                (Ok(a), Ok(b)) => Some(b.translation.z - a.translation.z),
-                _ => None,
-            }
-        })
-        .collect();
-    let picked = last_truth
-        .objects
-        .iter()
-        .zip(&rises)
-        .position(|(o, r)| o.in_hand && r.is_some_and(|r| r > 0.2));
+    while let Some(Ok(t)) = truth.try_recv() {
+        held.observe(&t.message);
+    }
+    // The simulator's judgement (Sec. 6): lifted by about 1 ft and held for
+    // the hold time. With several objects (a rack) the executive may take
+    // any of them, and may set it down afterwards (unloading).
+    let picked = held.longest().filter(|&(_, s)| s >= 0.9 * args.hold);
     let lifted = result.is_some() && picked.is_some();
-    let rise = rises.get(picked.unwrap_or(0)).copied().flatten();
-    let error = match &result {
+    let rise = held.rise(picked.map_or(0, |(i, _)| i));
+    let nearest = match &result {
         Some(r) if r.grasp.position.iter().all(|c| c.is_finite()) => {
             let poses: Vec<Option<Isometry3<f64>>> = first_truth
                 .objects
@@ -803,6 +908,14 @@ fn run_trial(
         }
         _ => None,
     };
+    let error = nearest.map(|(d, _)| d);
+    // In a rack the row goes to the item the pick was for: the one lifted,
+    // else the one whose labels the grasp point was nearest.
+    let attempted = match (args.scene.as_str(), picked, nearest) {
+        ("dishwasher", Some((i, _)), _) | ("dishwasher", None, Some((_, i))) => held.name(i),
+        _ => None,
+    }
+    .unwrap_or_else(|| object.to_string());
     let (outcome, message) = match result {
         Some(r) => (r.outcome, r.message),
         None => (
@@ -817,16 +930,14 @@ fn run_trial(
     // Timed from the request, not from the simulator's start.
     let stages = watch.stages(watch.start.elapsed().as_secs_f64());
     Ok(Trial {
-        object: object.to_string(),
+        object: attempted,
         seed,
         outcome,
         message,
         error,
         lifted,
         rise,
-        picked: picked
-            .and_then(|i| last_truth.objects.get(i))
-            .map(|o| o.name.clone()),
+        picked: picked.and_then(|(i, _)| held.name(i)),
         duration,
         stages,
     })
@@ -842,7 +953,8 @@ fn check_processes(sup: &mut Supervisor) -> Result<()> {
 
 /// Distance from `point` to the nearest grasp label of any object of the
 /// trial's scene (the target, and in a rack the other items), each at its
-/// pose in `poses` (the ground truth's order, which is the world's).
+/// pose in `poses` (the ground truth's order, which is the world's), and
+/// that object's index.
 fn label_error(
     robot: &Robot,
     args: &DemoArgs,
@@ -850,7 +962,7 @@ fn label_error(
     seed: u64,
     poses: &[Option<Isometry3<f64>>],
     point: &Point3<f64>,
-) -> Option<f64> {
+) -> Option<(f64, usize)> {
     let spec: sim::ObjectSpec = object.parse().ok()?;
     let scene: sim::SceneKind = args.scene.parse().ok()?;
     // The same options as the trial's simulator, so the same models.
@@ -861,14 +973,15 @@ fn label_error(
         .objects
         .iter()
         .zip(poses)
-        .filter_map(|(o, pose)| Some((o, (*pose)?)))
-        .flat_map(|(o, pose)| {
+        .enumerate()
+        .filter_map(|(i, (o, pose))| Some((i, o, (*pose)?)))
+        .flat_map(|(i, o, pose)| {
             o.model
                 .grasps
                 .iter()
-                .map(move |g| distance_to_segment(point, &(pose * g.a), &(pose * g.b)))
+                .map(move |g| (distance_to_segment(point, &(pose * g.a), &(pose * g.b)), i))
         })
-        .min_by(|a, b| a.total_cmp(b))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
 }
 
 fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
@@ -930,4 +1043,83 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lcmtypes::stair::{object_state_t, pose_t};
+
+    fn truth(utime_s: f64, objects: &[(&str, f64, bool)]) -> sim_ground_truth_t {
+        sim_ground_truth_t {
+            utime: (utime_s * 1e6) as i64,
+            robot: "stair1".into(),
+            scene: "dishwasher".into(),
+            seed: 0,
+            tool_pose: pose_t::default(),
+            gripper_opening: 0.0,
+            num_objects: objects.len() as i32,
+            objects: objects
+                .iter()
+                .map(|&(name, z, in_hand)| object_state_t {
+                    name: name.into(),
+                    id: 0,
+                    pose: pose_t {
+                        position: [0.3, 0.0, z],
+                        orientation: [1.0, 0.0, 0.0, 0.0],
+                    },
+                    linear_velocity: [0.0; 3],
+                    angular_velocity: [0.0; 3],
+                    mass: 0.3,
+                    in_hand,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn the_item_held_lifted_longest_is_the_one_picked_even_if_set_down_after() {
+        let first = truth(0.0, &[("plate", 0.05, false), ("mug", 0.05, false)]);
+        let mut w = HoldWatch::new(&first);
+        // The mug rises, is held 0.35 m up for 5 s, then set down and let go.
+        for k in 0..=60 {
+            let t = k as f64 * 0.1;
+            let (z, hand) = match t {
+                t if t < 0.5 => (0.05, false),
+                t if t <= 5.6 => (0.40, true),
+                _ => (0.02, false),
+            };
+            w.observe(&truth(t, &[("plate", 0.05, false), ("mug", z, hand)]));
+        }
+        let (i, held) = w.longest().expect("the mug was held");
+        assert_eq!(w.name(i).as_deref(), Some("mug"));
+        assert!((held - 5.0).abs() < 0.15, "{held}");
+        assert!((w.rise(i).unwrap() - 0.35).abs() < 1e-9);
+        // The plate never left the rack.
+        assert_eq!(w.rise(0), Some(0.0));
+    }
+
+    #[test]
+    fn dropping_out_of_the_hand_restarts_the_count() {
+        let first = truth(0.0, &[("mug", 0.05, false)]);
+        let mut w = HoldWatch::new(&first);
+        for (t, z, hand) in [
+            (1.0, 0.4, true),
+            (3.0, 0.4, true),
+            (3.1, 0.4, false),
+            (3.2, 0.4, true),
+            (4.0, 0.4, true),
+        ] {
+            w.observe(&truth(t, &[("mug", z, hand)]));
+        }
+        assert_eq!(
+            w.longest().map(|(_, s)| (s * 10.0).round() / 10.0),
+            Some(2.0)
+        );
+        // Held but not lifted counts for nothing.
+        let mut low = HoldWatch::new(&first);
+        low.observe(&truth(1.0, &[("mug", 0.1, true)]));
+        low.observe(&truth(9.0, &[("mug", 0.1, true)]));
+        assert_eq!(low.longest(), None);
+    }
 }

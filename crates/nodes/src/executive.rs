@@ -90,6 +90,11 @@ pub struct ExecutiveConfig {
     pub max_hypotheses: i32,
     /// Which of the locator's hypotheses the planner gets first.
     pub choice: GraspChoice,
+    /// After a successful hold, set the object down with the grasp centre
+    /// here (base frame) and let go, before going home: Sec. 6.3's
+    /// "pre-written script" placing each unloaded item on a surface to the
+    /// right. `None` keeps holding it.
+    pub put_away_at: Option<Point3<f64>>,
 }
 
 /// How the executive orders the locator's hypotheses before planning (the
@@ -128,6 +133,7 @@ impl Default for ExecutiveConfig {
             retries: 1,
             max_hypotheses: 5,
             choice: GraspChoice::BestScore,
+            put_away_at: None,
         }
     }
 }
@@ -326,6 +332,8 @@ pub struct Executive<'a> {
     /// The obstacles accessibility is measured against, for
     /// [`GraspChoice::MostAccessible`].
     obstacles: Option<planner::CollisionWorld>,
+    /// Joint configuration for [`ExecutiveConfig::put_away_at`].
+    put_away: Option<Vec<f64>>,
 }
 
 impl<'a> Executive<'a> {
@@ -362,6 +370,10 @@ impl<'a> Executive<'a> {
                     .map_err(|e| ExecutiveError::Config(format!("grasp choice: {e}")))?,
             ),
         };
+        let put_away = cfg
+            .put_away_at
+            .map(|p| put_away_configuration(&robot, &p))
+            .transpose()?;
         let ch = robot.config().channels.clone();
         Ok(Self {
             status: lcm.subscribe(&ch.arm_status, 8)?,
@@ -376,6 +388,7 @@ impl<'a> Executive<'a> {
             last_status: None,
             next_plan_id: 1,
             obstacles,
+            put_away,
         })
     }
 
@@ -745,6 +758,15 @@ impl<'a> Executive<'a> {
             Ok(opening) => {
                 result.message =
                     format!("holding the object, fingers {:.1} mm apart", opening * 1e3);
+                if let Some(q) = self.put_away.clone() {
+                    match self.put_away(&q) {
+                        Ok(()) => result.message.push_str("; then put it away"),
+                        Err(f) => {
+                            tracing::warn!("executive: {}", f.message);
+                            result.message.push_str(&format!("; {}", f.message));
+                        }
+                    }
+                }
             }
             Err(f) => {
                 result.outcome = f.outcome;
@@ -769,6 +791,13 @@ impl<'a> Executive<'a> {
         result.duration = started.elapsed().as_secs_f64();
         result.utime = now_utime();
         result
+    }
+
+    /// Sets the held object down at `q` and lets go.
+    fn put_away(&mut self, q: &[f64]) -> Result<(), StepFailure> {
+        self.move_to(q, "putting the object away")?;
+        self.gripper(self.robot.config().gripper.max_opening, "letting go")?;
+        Ok(())
     }
 
     /// The hypotheses in the order [`ExecutiveConfig::choice`] asks for.
@@ -870,6 +899,40 @@ impl<'a> Executive<'a> {
             )
         }))
     }
+}
+
+/// The joint configuration that holds the grasp centre at `p` with the
+/// hand pointing down, or tilted out towards level where a 5-dof arm
+/// cannot point straight down there.
+fn put_away_configuration(robot: &Robot, p: &Point3<f64>) -> Result<Vec<f64>, ExecutiveError> {
+    if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+        return Err(ExecutiveError::Config(format!(
+            "put-away point {:?}: expected finite metres",
+            [p.x, p.y, p.z]
+        )));
+    }
+    let home = robot.config().driver.home.clone();
+    let out = Vector3::new(p.x, p.y, 0.0)
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::x);
+    let mut last = None;
+    for tilt_deg in [0.0f64, 20.0, 40.0, 60.0] {
+        let t = tilt_deg.to_radians();
+        let target = GraspTarget {
+            position: *p,
+            approach: Unit::new_normalize(-Vector3::z() * t.cos() + out * t.sin()),
+            closing: None,
+        };
+        match robot.ik(&target, &home, &IkOptions::default()) {
+            Ok(sol) => return Ok(sol.q),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(ExecutiveError::Config(format!(
+        "put-away point {:?} is out of the arm's reach: {}",
+        [p.x, p.y, p.z],
+        last.map_or_else(String::new, |e| e.to_string())
+    )))
 }
 
 /// `hypotheses` most accessible first (Sec. 6.3, `planner::accessibility`
@@ -977,6 +1040,28 @@ fn now_utime() -> i64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_put_away_pose_holds_the_grasp_centre_there_or_is_refused() {
+        for name in ["stair1", "stair2"] {
+            let robot = Robot::load(name).unwrap();
+            let [x0, y0] = robot.work_xy();
+            let p = Point3::new(x0 - 0.1, y0 - 0.36, robot.config().table.top_z + 0.15);
+            let q = put_away_configuration(&robot, &p).unwrap();
+            robot.check_limits(&q).unwrap();
+            let at = robot.tool_pose(&q).unwrap().translation.vector;
+            assert!((at - p.coords).norm() < 2e-3, "{name}: {at:?} vs {p:?}");
+        }
+        let robot = Robot::load("stair1").unwrap();
+        let far = put_away_configuration(&robot, &Point3::new(2.0, 0.0, 0.1))
+            .unwrap_err()
+            .to_string();
+        assert!(far.contains("out of the arm's reach"), "{far}");
+        let nan = put_away_configuration(&robot, &Point3::new(f64::NAN, 0.0, 0.1))
+            .unwrap_err()
+            .to_string();
+        assert!(nan.contains("expected finite"), "{nan}");
+    }
 
     #[test]
     fn an_unknown_scene_for_the_grasp_choice_is_refused_at_start() {
