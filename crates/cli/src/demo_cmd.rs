@@ -17,6 +17,7 @@ use lcmtypes::stair::{
 };
 use nalgebra::{Isometry3, Point3};
 use nodes::executive::{ExecutiveConfig, GraspChoice, StackChannels};
+use objects::GraspLabel;
 use serde_json::json;
 
 use crate::launch::{self, ProcessSpec, Supervisor};
@@ -744,6 +745,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         })?;
         // One pick per trial; in a rack, one per item, the scene changing
         // as items come out (Sec. 6.3).
+        let labels = scene_labels(&robot, args, &object, seed);
         let picks = if unloading {
             objects::fixtures::RACK_SLOTS_Y.len()
         } else {
@@ -758,7 +760,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             let request_id = (k * picks + j) as i64 + 1;
             let trial = run_trial(
                 &lcm, &mut sup, &status, &truth, &results, &mut watch, args, &robot, &object, seed,
-                request_id, &label,
+                &labels, request_id, &label,
             )?;
             eprintln!(
                 "demo: {label}: {} ({}){}",
@@ -820,6 +822,7 @@ fn run_trial(
     robot: &Robot,
     object: &str,
     seed: u64,
+    labels: &[Vec<GraspLabel>],
     request_id: i64,
     label: &str,
 ) -> Result<Trial> {
@@ -897,14 +900,7 @@ fn run_trial(
                 .iter()
                 .map(|o| camera::pose_from_lcm(&o.pose).ok())
                 .collect();
-            label_error(
-                robot,
-                args,
-                object,
-                seed,
-                &poses,
-                &Point3::from(r.grasp.position),
-            )
+            label_error(labels, &poses, &Point3::from(r.grasp.position))
         }
         _ => None,
     };
@@ -951,34 +947,40 @@ fn check_processes(sup: &mut Supervisor) -> Result<()> {
     Ok(())
 }
 
-/// Distance from `point` to the nearest grasp label of any object of the
-/// trial's scene (the target, and in a rack the other items), each at its
-/// pose in `poses` (the ground truth's order, which is the world's), and
-/// that object's index.
+/// The grasp labels of every object of a trial's scene (the target, and in
+/// a rack the other items), in their model frames, in the world's order,
+/// which is the ground truth's; built once per trial from the same options
+/// as the trial's simulator, so the same models.
+fn scene_labels(robot: &Robot, args: &DemoArgs, object: &str, seed: u64) -> Vec<Vec<GraspLabel>> {
+    let (Ok(spec), Ok(scene)) = (
+        object.parse::<sim::ObjectSpec>(),
+        args.scene.parse::<sim::SceneKind>(),
+    ) else {
+        return Vec::new();
+    };
+    match sim::world::World::build(robot, &sim::world::WorldOptions::new(scene, spec, seed)) {
+        Ok(world) => world.objects.into_iter().map(|o| o.model.grasps).collect(),
+        Err(e) => {
+            tracing::warn!("demo: cannot rebuild the scene's objects for the error: {e}");
+            Vec::new()
+        }
+    }
+}
+
+/// Distance from `point` to the nearest of `labels` (per object, placed at
+/// its pose in `poses`), and that object's index.
 fn label_error(
-    robot: &Robot,
-    args: &DemoArgs,
-    object: &str,
-    seed: u64,
+    labels: &[Vec<GraspLabel>],
     poses: &[Option<Isometry3<f64>>],
     point: &Point3<f64>,
 ) -> Option<(f64, usize)> {
-    let spec: sim::ObjectSpec = object.parse().ok()?;
-    let scene: sim::SceneKind = args.scene.parse().ok()?;
-    // The same options as the trial's simulator, so the same models.
-    let world = sim::world::World::build(robot, &sim::world::WorldOptions::new(scene, spec, seed))
-        .map_err(|e| tracing::warn!("demo: cannot rebuild the scene's objects for the error: {e}"))
-        .ok()?;
-    world
-        .objects
+    labels
         .iter()
         .zip(poses)
         .enumerate()
-        .filter_map(|(i, (o, pose))| Some((i, o, (*pose)?)))
-        .flat_map(|(i, o, pose)| {
-            o.model
-                .grasps
-                .iter()
+        .filter_map(|(i, (l, pose))| Some((i, l, (*pose)?)))
+        .flat_map(|(i, l, pose)| {
+            l.iter()
                 .map(move |g| (distance_to_segment(point, &(pose * g.a), &(pose * g.b)), i))
         })
         .min_by(|a, b| a.0.total_cmp(&b.0))
