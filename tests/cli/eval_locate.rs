@@ -54,12 +54,13 @@ fn oracle_candidates_locate_near_the_labels_and_every_scene_is_counted() {
     assert_eq!(classes.iter().map(|r| r.4).sum::<usize>(), all.4);
     assert!(classes.len() >= 3, "scenes of several classes: {stdout}");
     // With the labels' true projections as candidates only the locator's
-    // own error is left (grid cells, Eq. 1's spread, two views). The issue's
-    // 1.0 cm is for the whole pipeline and is not reached yet (issue 6);
-    // this bound catches a broken triangulation, which is off by many cm.
+    // own error is left, and refining off the grid leaves almost none (the
+    // cell centres alone were 1.1 cm off on average, 2.5 cm along narrow
+    // ray crossings). The issue's 1.0 cm is for the whole pipeline, with the
+    // detector's candidates, and is not reached yet (issue 6).
     let mean = all.2.expect("points were located");
     assert!(
-        mean < 2.5,
+        mean < 0.3,
         "locator error {mean} cm on exact candidates:\n{stdout}"
     );
     assert_eq!(all.4, 0, "every scene located: {stdout}");

@@ -12,7 +12,9 @@
 //! runs of cells without testing each, and fields evaluated only where the
 //! views meet and could win ([`counting`]);
 //! [`reference::locate`] sums Eq. 9 over every cell and is what the tests
-//! hold it to.
+//! hold it to. Both then move each chosen cell's centre to where Eq. 9
+//! peaks off the grid (`refine`), so a hypothesis is not limited to the
+//! cell size.
 
 mod correspondence;
 pub mod counting;
@@ -26,7 +28,7 @@ pub use model::{Candidate, View};
 
 use camera::CameraError;
 use model::PreparedView;
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use serde::Deserialize;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -165,8 +167,10 @@ impl LocatorConfig {
 /// One 3-D grasp point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hypothesis {
-    /// Centre of the winning cell, base frame, metres.
+    /// The point near the winning cell where Eq. 9 peaks (refined off the
+    /// grid from the cell's centre), base frame, metres.
     pub position: Point3<f64>,
+    /// The winning cell; `position` may lie up to a few cells from it.
     pub cell: usize,
     /// Eq. 9: the sum over views of log P(y_j = 1 | C_i).
     pub log_likelihood: f64,
@@ -305,17 +309,30 @@ pub(crate) fn select(
     let mut hypotheses: Vec<Hypothesis> = Vec::with_capacity(cfg.top_k);
     let mut rejected = 0;
     let nms2 = cfg.nms_distance * cfg.nms_distance;
+    let min_z = cfg.table_z.unwrap_or(f64::NEG_INFINITY);
+    let near = |points: &[Point3<f64>], p: &Point3<f64>| {
+        points.iter().any(|q| (q - p).norm_squared() < nms2)
+    };
+    // Cell centres taken (suppression is on the grid, so each cell is looked
+    // at once), and where refinement led (accepted or rejected): a cell whose
+    // refined point joins an earlier one is the same peak, dropped.
+    let (mut taken, mut refined): (Vec<Point3<f64>>, Vec<Point3<f64>>) = (Vec::new(), Vec::new());
     for c in cells.iter() {
         if hypotheses.len() == cfg.top_k {
             break;
         }
-        let p = grid.centre(c.cell);
-        if hypotheses
-            .iter()
-            .any(|h| (h.position - p).norm_squared() < nms2)
-        {
+        let centre = grid.centre(c.cell);
+        if near(&taken, &centre) {
             continue;
         }
+        taken.push(centre);
+        let p = refine(grid, views, centre, min_z);
+        if near(&refined, &p) {
+            continue;
+        }
+        refined.push(p);
+        // The image check looks at the refined point: that is where the
+        // grasp would be attempted.
         if let (Some(check), Some(images)) = (&cfg.correspondence, images) {
             if !check.consistent(views, images, &p, c.views) {
                 rejected += 1;
@@ -331,6 +348,104 @@ pub(crate) fn select(
         });
     }
     (hypotheses, rejected)
+}
+
+/// How far [`refine`] may move a hypothesis from its cell centre, in cells.
+const REFINE_REACH_CELLS: f64 = 5.0;
+
+/// The point near `centre` (within [`REFINE_REACH_CELLS`], inside the grid,
+/// not below `min_z`) where Eq. 9 peaks: Gauss-Newton on each view's
+/// dominant ray (its pixel residual over sigma, weighted by how fast the
+/// view's term changes), with a line search on the exact sum.
+///
+/// Why: where the views' rays meet at a narrow angle their intersection is
+/// a long ridge, and the cell centre nearest to both rays can lie
+/// centimetres along it from where they actually cross. With exact rays
+/// this finds the crossing itself.
+fn refine(grid: &Grid, views: &[PreparedView], centre: Point3<f64>, min_z: f64) -> Point3<f64> {
+    let reach = REFINE_REACH_CELLS * grid.cell_size();
+    let (lo, hi) = (grid.min(), grid.max());
+    let allowed = |p: &Point3<f64>| {
+        (0..3).all(|a| (p[a] - centre[a]).abs() <= reach && p[a] >= lo[a] && p[a] <= hi[a])
+            && p.z >= min_z
+    };
+    // Only the rays that can reach the search region matter; the others
+    // give the same (background) term everywhere in it.
+    let local: Vec<(&PreparedView, Vec<model::Ray>)> = views
+        .iter()
+        .map(|v| {
+            let rays = match v.project(&centre) {
+                Some((u, px_v, depth)) => {
+                    let k = v.camera.intrinsics();
+                    let near = (depth - 2.0 * reach).max(1e-3);
+                    let radius = v.reach().0 + 2.0 * k.fx.max(k.fy) * reach / near;
+                    v.rays
+                        .iter()
+                        .filter(|r| (r.candidate.u - u).hypot(r.candidate.v - px_v) <= radius)
+                        .copied()
+                        .collect()
+                }
+                None => Vec::new(),
+            };
+            (v, rays)
+        })
+        .collect();
+    let score = |p: &Point3<f64>| -> f64 {
+        local
+            .iter()
+            .map(|(v, rays)| {
+                let mut f = model::Field::default();
+                if let Some((u, px_v, z)) = v.project(p) {
+                    for r in rays {
+                        f.add(v.spread(r, u, px_v, z));
+                    }
+                }
+                v.term(&f, v.cells_on_ray())
+            })
+            .sum()
+    };
+    let mut best = centre;
+    let mut best_score = score(&best);
+    for _ in 0..30 {
+        let (mut normal, mut rhs) = (nalgebra::Matrix3::zeros(), Vector3::zeros());
+        for (v, rays) in &local {
+            if let Some(lin) = v.linearise(&best, rays) {
+                for (residual, gradient) in &lin.rows {
+                    normal += gradient * gradient.transpose() * lin.weight;
+                    rhs -= gradient * (residual * lin.weight);
+                }
+            }
+        }
+        // A little damping: with one supporting view the step along its ray
+        // is free, and should then be zero rather than undefined.
+        let damping = 1e-9 * normal.trace().max(1e-12);
+        let Some(step) = (normal + nalgebra::Matrix3::identity() * damping)
+            .cholesky()
+            .map(|c| c.solve(&rhs))
+        else {
+            break;
+        };
+        let mut t = 1.0;
+        let mut accepted = None;
+        while t > 1.0 / 64.0 {
+            let p = best + step * t;
+            if allowed(&p) {
+                let s = score(&p);
+                if s > best_score {
+                    accepted = Some((p, s));
+                    break;
+                }
+            }
+            t /= 2.0;
+        }
+        let Some((p, s)) = accepted else { break };
+        let moved = (p - best).norm();
+        (best, best_score) = (p, s);
+        if moved < 1e-5 {
+            break;
+        }
+    }
+    best
 }
 
 /// The checks shared by both algorithms once the hypotheses are chosen.

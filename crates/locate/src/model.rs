@@ -7,7 +7,7 @@
 use crate::{Grid, LocateError, LocatorConfig};
 use camera::PinholeCamera;
 use lcmtypes::stair::grasp_candidates_t;
-use nalgebra::{Matrix3, Point3};
+use nalgebra::{Matrix3, Point3, Vector3};
 
 /// One 2-D grasp candidate of a view (from `grasp_candidates_t`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -313,6 +313,64 @@ impl PreparedView {
     /// grid's boundary cuts each ray, which says nothing about grasps but
     /// pulls the maximum of Eq. 9 towards the grid's edges (seen on rendered
     /// scenes: the best cell slid along the rays' crossing to the floor).
+    /// Eq. 9's term of this view near `p`, linearised for Gauss-Newton:
+    /// the ray (or stereo point) that dominates the field at `p`, as scaled
+    /// residuals (pixels over sigma, and depth over sigma_w for stereo) with
+    /// their Jacobians in the base frame, and the weight d term / d spread
+    /// that turns the squared residuals into the term's local change.
+    /// `None` where no ray reaches `p` (the term is the flat background).
+    pub(crate) fn linearise(&self, p: &Point3<f64>, rays: &[Ray]) -> Option<Linearised> {
+        let c = self.to_camera * (p - self.centre);
+        if c.z <= 1e-9 {
+            return None;
+        }
+        let k = self.camera.intrinsics();
+        let (u, v) = (k.fx * c.x / c.z + k.cx, k.fy * c.y / c.z + k.cy);
+        let mut active: Option<(f64, &Ray, bool)> = None;
+        for r in rays {
+            let (s, stereo) = match self.spread(r, u, v, c.z) {
+                Spread::None => continue,
+                Spread::Mono(s) => (s, false),
+                Spread::Stereo(s) => (s, true),
+            };
+            if active.is_none_or(|(best, _, _)| s > best) {
+                active = Some((s, r, stereo));
+            }
+        }
+        let (spread, ray, stereo) = active?;
+        let weight = if stereo {
+            1.0
+        } else {
+            let p4 = spread.exp();
+            if p4 <= self.background {
+                return None;
+            }
+            // d/ds of ln(1 - (1 - e^s)^(1/K)).
+            let q = (1.0 - p4).max(1e-300);
+            let root = q.powf(1.0 / self.k_cells);
+            root / q / self.k_cells * p4 / (1.0 - root)
+        };
+        let inv_sigma = (2.0 * self.inv_two_sigma2).sqrt();
+        let (iz, r) = (1.0 / c.z, &self.to_camera);
+        let du = (r.row(0) * k.fx - r.row(2) * (k.fx * c.x * iz)) * iz;
+        let dv = (r.row(1) * k.fy - r.row(2) * (k.fy * c.y * iz)) * iz;
+        let mut rows = vec![
+            (
+                (u - ray.candidate.u) * inv_sigma,
+                du.transpose() * inv_sigma,
+            ),
+            (
+                (v - ray.candidate.v) * inv_sigma,
+                dv.transpose() * inv_sigma,
+            ),
+        ];
+        if let (true, Some(w)) = (stereo, ray.candidate.depth) {
+            let inv_sigma_w = (2.0 * self.inv_two_sigma_w2).sqrt();
+            rows.push(((c.z - w) * inv_sigma_w, r.row(2).transpose() * inv_sigma_w));
+        }
+        Some(Linearised { weight, rows })
+    }
+
     #[inline]
     pub fn cells_on_ray(&self) -> f64 {
         self.k_cells
@@ -375,4 +433,12 @@ impl Field {
             }
         }
     }
+}
+
+/// One view's term near a point, linearised ([`PreparedView::linearise`]).
+#[derive(Debug, Clone)]
+pub(crate) struct Linearised {
+    pub weight: f64,
+    /// (scaled residual, its gradient with respect to the point).
+    pub rows: Vec<(f64, Vector3<f64>)>,
 }

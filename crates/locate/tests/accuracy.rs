@@ -37,6 +37,54 @@ fn noise_free_rays_recover_the_point_within_one_cell() {
     }
 }
 
+#[test]
+fn narrow_angle_views_give_the_crossing_not_the_nearest_cell_centre() {
+    // Two views 20 degrees apart in azimuth looking steeply down (rays
+    // meeting at under 7 degrees), as a wrist camera
+    // moved a little: the rays' intersection is several cells long, and a
+    // cell centre there can be nearer both rays than the one at the crossing.
+    let cfg = LocatorConfig {
+        top_k: 1,
+        ..common::small_config()
+    };
+    let mut locator = Locator::new(cfg.clone()).unwrap();
+    let mut worst: f64 = 0.0;
+    for seed in 0..20u64 {
+        let mut rng = common::rng(300 + seed);
+        let truth = Point3::new(
+            rng.gen_range(0.3..0.5),
+            rng.gen_range(-0.1..0.1),
+            rng.gen_range(0.02..0.1),
+        );
+        let cams: Vec<_> = [-10f64, 10.0]
+            .iter()
+            .map(|az| {
+                let (az, elevation, range) = (az.to_radians(), 70f64.to_radians(), 0.45);
+                let eye = truth
+                    + range
+                        * nalgebra::Vector3::new(
+                            -elevation.cos() * az.cos(),
+                            elevation.cos() * az.sin(),
+                            elevation.sin(),
+                        );
+                common::camera(eye, truth)
+            })
+            .collect();
+        let views: Vec<_> = cams
+            .iter()
+            .enumerate()
+            .map(|(i, c)| common::view(&mut rng, &format!("v{i}"), c, &truth, 0.0, 0, false))
+            .collect();
+        let best = locator.locate(&views, None).unwrap().hypotheses[0];
+        worst = worst.max((best.position - truth).norm());
+    }
+    assert!(
+        worst < 0.2 * cfg.grid.cell,
+        "worst error {worst:.4} m with {} m cells",
+        cfg.grid.cell
+    );
+}
+
 /// Mean error of the best hypothesis over trials with perturbed camera poses.
 fn mean_error(views_per_trial: usize, trials: u64) -> f64 {
     let cfg = LocatorConfig {

@@ -21,7 +21,7 @@ fn image(seed: u8, at: (f64, f64), stamp: &[u8], invert: bool) -> Vec<u8> {
     img
 }
 
-fn run(invert_second: bool) -> locate::Located {
+fn run(invert_second: bool) -> Result<locate::Located, locate::LocateError> {
     let truth = Point3::new(0.4, 0.02, 0.1);
     let mut rng = common::rng(9);
     let cams = common::ring(&mut rng, 2, truth);
@@ -59,26 +59,30 @@ fn run(invert_second: bool) -> locate::Located {
         correspondence: Some(CorrespondenceConfig::default()),
         ..common::small_config()
     };
-    Locator::new(cfg)
-        .unwrap()
-        .locate(&views, Some(&grays))
-        .unwrap()
+    Locator::new(cfg).unwrap().locate(&views, Some(&grays))
 }
 
 #[test]
 fn matching_windows_keep_the_point_and_dissimilar_ones_reject_it() {
-    let same = run(false);
+    let same = run(false).unwrap();
     assert_eq!(same.rejected_by_correspondence, 0);
     let truth = Point3::new(0.4, 0.02, 0.1);
     assert!((same.hypotheses[0].position - truth).norm() < 0.02);
 
-    let different = run(true);
-    assert!(different.rejected_by_correspondence >= 1, "{different:?}");
-    assert!(
-        different
-            .hypotheses
-            .iter()
-            .all(|h| (h.position - truth).norm() > 0.005),
-        "the point with inverted windows was kept: {different:?}"
-    );
+    // Every cell near the crossing refines to it and is rejected there; what
+    // is left is either nothing (an error that says why) or points elsewhere.
+    match run(true) {
+        Err(locate::LocateError::AfterCorrespondence { rejected, .. }) => assert!(rejected >= 1),
+        Err(e) => panic!("expected the correspondence check to be named: {e}"),
+        Ok(different) => {
+            assert!(different.rejected_by_correspondence >= 1, "{different:?}");
+            assert!(
+                different
+                    .hypotheses
+                    .iter()
+                    .all(|h| (h.position - truth).norm() > 0.005),
+                "the point with inverted windows was kept: {different:?}"
+            );
+        }
+    }
 }
