@@ -19,6 +19,7 @@ use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use camera::PinholeCamera;
 use lcm::{Lcm, Message, Subscription};
 use lcmtypes::stair::{arm_status_t, gripper_command_t, image_t, joint_trajectory_t};
 use rand::{Rng, SeedableRng};
@@ -238,6 +239,79 @@ impl Drop for BackgroundRenderer {
     }
 }
 
+/// Snapshot PNGs rendered and written on a thread of their own, so that a
+/// person's view of the pick does not hold up the physics it shows. A few
+/// scenes may wait; beyond that the physics waits for the writer, so none
+/// is dropped.
+struct SnapshotWriter {
+    jobs: Option<mpsc::SyncSender<(render::Scene, PinholeCamera, PathBuf)>>,
+    thread: Option<JoinHandle<Result<u64, SimError>>>,
+}
+
+/// Scenes captured but not yet rendered, at most.
+const SNAPSHOT_QUEUE: usize = 4;
+
+impl SnapshotWriter {
+    fn start() -> Result<SnapshotWriter, SimError> {
+        let (jobs, job_rx) =
+            mpsc::sync_channel::<(render::Scene, PinholeCamera, PathBuf)>(SNAPSHOT_QUEUE);
+        let thread = std::thread::Builder::new()
+            .name("sim-snapshots".into())
+            .spawn(move || {
+                let mut written = 0;
+                for (scene, camera, path) in job_rx {
+                    let img = render::render(&scene, &camera, &view::snapshot_options(0))?.rgb;
+                    view::save_png(&img, &path)?;
+                    written += 1;
+                }
+                Ok(written)
+            })
+            .map_err(|e| SimError::BadOption(format!("cannot start the snapshot thread: {e}")))?;
+        Ok(SnapshotWriter {
+            jobs: Some(jobs),
+            thread: Some(thread),
+        })
+    }
+
+    /// Queues one snapshot; a failed earlier one is reported here.
+    fn submit(
+        &mut self,
+        scene: render::Scene,
+        camera: PinholeCamera,
+        path: PathBuf,
+    ) -> Result<(), SimError> {
+        let sent = self
+            .jobs
+            .as_ref()
+            .is_some_and(|j| j.send((scene, camera, path)).is_ok());
+        if sent {
+            Ok(())
+        } else {
+            // The writer stopped: only an error does that.
+            self.finish()
+                .and_then(|_| Err(SimError::BadOption("the snapshot thread stopped".into())))
+        }
+    }
+
+    /// Waits for every queued snapshot; how many were written in all.
+    fn finish(&mut self) -> Result<u64, SimError> {
+        self.jobs = None;
+        match self.thread.take().map(JoinHandle::join) {
+            None => Ok(0),
+            Some(Ok(result)) => result,
+            Some(Err(_)) => Err(SimError::BadOption("the snapshot thread panicked".into())),
+        }
+    }
+}
+
+impl Drop for SnapshotWriter {
+    fn drop(&mut self) {
+        if let Err(e) = self.finish() {
+            tracing::error!("sim: snapshots: {e}");
+        }
+    }
+}
+
 /// A periodic event in simulated time.
 #[derive(Debug, Clone, Copy)]
 struct Every {
@@ -282,6 +356,7 @@ pub struct SimNode<'a> {
     drops: ChaCha8Rng,
     frames: u64,
     renderer: Option<BackgroundRenderer>,
+    snapshot_writer: Option<SnapshotWriter>,
     summary: RunSummary,
 }
 
@@ -310,8 +385,13 @@ impl<'a> SimNode<'a> {
             }
             _ => None,
         };
+        let snapshot_writer = match (&options.snapshot_every, &options.snapshot_dir) {
+            (Some(_), Some(_)) => Some(SnapshotWriter::start()?),
+            _ => None,
+        };
         Ok(SimNode {
             renderer,
+            snapshot_writer,
             status: Every::new(rate).ok_or_else(|| {
                 SimError::BadOption(format!("status rate {rate} Hz, expected > 0"))
             })?,
@@ -450,10 +530,10 @@ impl<'a> SimNode<'a> {
                     .options
                     .snapshot_view
                     .unwrap_or_else(|| View::default_for(&self.sim));
-                let img = view::snapshot(&self.sim, &v, &view::snapshot_options(0))?;
                 let path = dir.join(format!("snapshot_{:08.3}.png", t));
-                view::save_png(&img, &path)?;
-                self.summary.snapshots += 1;
+                if let Some(w) = &mut self.snapshot_writer {
+                    w.submit(view::scene(&self.sim), v.camera()?, path)?;
+                }
             }
         }
         Ok(())
@@ -508,8 +588,11 @@ impl<'a> SimNode<'a> {
                 }
             }
         }
-        // The frame being rendered is not lost.
+        // The frame being rendered is not lost, nor any snapshot.
         self.publish_rendered(true)?;
+        if let Some(mut w) = self.snapshot_writer.take() {
+            self.summary.snapshots = w.finish()?;
+        }
         self.summary.sim_time = self.sim.time() - t0;
         self.summary.wall_time = start.elapsed().as_secs_f64();
         Ok(self.summary.clone())

@@ -42,11 +42,14 @@ pub fn camera_options(seed: u64) -> RenderOptions {
     }
 }
 
-/// Nicer settings for snapshots.
+/// Settings for snapshots: the camera's but with deeper reflections and
+/// softer shadows. One sample per pixel: with 2 x 2 a 480 x 360 snapshot
+/// cost about 0.35 s, as much as 6 s of stepping, and a demo pick spent
+/// most of its wall time on them.
 pub fn snapshot_options(seed: u64) -> RenderOptions {
     RenderOptions {
         seed,
-        antialias: 2,
+        antialias: 1,
         area_light_samples: 2,
         max_depth: 4,
         exposure: 1.0,
