@@ -1,0 +1,171 @@
+//! `stair demo`, the README's main command, on short holds: every trial
+//! gets a row and a report entry with the stage times, the success column
+//! is the simulator's judgement, the snapshots are written, and the
+//! dishwasher scene makes one pick per rack slot, each for a rack item. Whether a grasp holds is
+//! the perception's business (issues 5, 6); these tests assert the job
+//! itself.
+
+mod common;
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+const OUTCOMES: &[&str] = &[
+    "succeeded",
+    "no_grasp_found",
+    "unreachable",
+    "planning_failed",
+    "slipped",
+    "timed_out",
+    "fault",
+];
+
+/// A fresh output directory that outlives the test (under Cargo's
+/// CARGO_TARGET_TMPDIR), so that a failure's report and logs can be read.
+fn out_dir(name: &str) -> PathBuf {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).expect("creating the output directory");
+    out
+}
+
+fn demo(args: &[&str], out: &Path) -> (String, Value) {
+    let model = common::stack::model_path();
+    let mut all = vec![
+        "demo",
+        "--hold",
+        "2",
+        "--model",
+        model.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    all.extend_from_slice(args);
+    let run = common::stair(&all, out);
+    let stdout = String::from_utf8_lossy(&run.stdout).to_string();
+    assert!(
+        run.status.success(),
+        "stair {all:?} failed ({}):\n{stdout}\n{}",
+        run.status,
+        String::from_utf8_lossy(&run.stderr)
+    );
+    // The processes' logs, for whoever reads a failure below.
+    std::fs::write(out.join("demo.log"), &run.stderr).expect("writing demo.log");
+    let report = std::fs::read(out.join("report.json")).expect("report.json written");
+    (
+        stdout,
+        serde_json::from_slice(&report).expect("report.json is JSON"),
+    )
+}
+
+/// Checks what every pick's report entry must say, whatever its outcome.
+fn check_pick(t: &Value) {
+    let outcome = t["outcome"].as_str().expect("an outcome");
+    assert!(
+        OUTCOMES.contains(&outcome),
+        "unknown outcome {outcome}: {t}"
+    );
+    assert!(!t["message"].as_str().unwrap_or("").is_empty(), "{t}");
+    let duration = t["duration_s"].as_f64().expect("a duration");
+    assert!(duration > 0.0 && duration < 300.0, "{t}");
+    // A stage the pick never reached has no time (null).
+    let stages: Vec<f64> = ["views", "detect_locate", "plan", "execute_hold"]
+        .iter()
+        .filter_map(|s| t["stages_s"][s].as_f64())
+        .collect();
+    assert!(stages.iter().all(|&s| s >= 0.0), "{t}");
+    assert!(
+        stages.iter().sum::<f64>() <= duration + 1e-6,
+        "stages add up to more than the pick: {t}"
+    );
+    if outcome != "fault" {
+        assert_eq!(stages.len(), 4, "every stage timed: {t}");
+    }
+    if let Some(e) = t["grasp_error_m"].as_f64() {
+        assert!(e.is_finite() && e >= 0.0, "{t}");
+    }
+    // Success is the simulator's judgement over the hold, so the report's
+    // "lifted" is never true of a pick the executive saw fail to hold.
+    let lifted = t["sim_lifted"].as_bool().expect("sim_lifted");
+    if lifted {
+        assert!(t["picked"].is_string(), "lifted, but what: {t}");
+    }
+}
+
+#[test]
+fn the_table_demo_reports_each_trial_with_stage_times_and_snapshots() {
+    let out = out_dir("demo-table");
+    let (stdout, report) = demo(&["--trials", "2", "--seed", "4"], &out);
+    assert_eq!(report["robot"], "stair1");
+    assert_eq!(report["scene"], "table");
+    let trials = report["trials"].as_array().expect("trials");
+    // The five training classes in turn: the first two.
+    let objects: Vec<&str> = trials
+        .iter()
+        .map(|t| t["object"].as_str().unwrap())
+        .collect();
+    assert_eq!(objects, ["mug", "martini-glass"], "{report}");
+    assert_eq!(trials[0]["seed"], 4);
+    assert_eq!(trials[1]["seed"], 5);
+    trials.iter().for_each(check_pick);
+    // One table row per object, counting its trials and the simulator's
+    // successes as the report does.
+    let rows = report["per_object"].as_array().expect("per_object");
+    assert_eq!(rows.len(), 2);
+    for (row, t) in rows.iter().zip(trials) {
+        assert_eq!(row["object"], t["object"]);
+        assert_eq!(row["trials"], 1);
+        let ok = (t["outcome"] == "succeeded" && t["sim_lifted"] == true) as u64;
+        assert_eq!(row["succeeded"].as_u64(), Some(ok), "{row} / {t}");
+        let line = stdout
+            .lines()
+            .find(|l| l.split_whitespace().next() == row["object"].as_str())
+            .unwrap_or_else(|| panic!("no table row for {row}:\n{stdout}"));
+        let success: f64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
+        assert_eq!(success, 100.0 * ok as f64, "{line}");
+    }
+    for (k, t) in trials.iter().enumerate() {
+        let snaps = out.join(format!("trial-{k:02}-{}", t["object"].as_str().unwrap()));
+        let pngs = std::fs::read_dir(&snaps)
+            .unwrap_or_else(|e| panic!("{}: {e}", snaps.display()))
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .path()
+                    .extension()
+                    .is_some_and(|x| x == "png")
+            })
+            .count();
+        // One every 2 simulated seconds, over views, motions and the hold.
+        assert!(pngs >= 3, "{pngs} snapshots in {}", snaps.display());
+    }
+}
+
+#[test]
+fn the_dishwasher_demo_makes_one_pick_per_rack_slot() {
+    let out = out_dir("demo-dishwasher");
+    let (_, report) = demo(&["--scene", "dishwasher", "--trials", "1"], &out);
+    assert_eq!(report["scene"], "dishwasher");
+    let picks = report["trials"].as_array().expect("trials");
+    // One pick per item, unless the arm faults: then it is left where it
+    // is for the operator and the rack's unloading ends with that result.
+    let last = picks.last().expect("at least one pick");
+    assert!(
+        picks.len() == 3 || (picks.len() < 3 && last["outcome"] == "fault"),
+        "three items in the rack: {report}"
+    );
+    // Items set down beside the rack say so; one not lifted is not put away.
+    for p in picks {
+        let put_away = p["message"].as_str().unwrap().contains("put it away");
+        assert!(!put_away || p["outcome"] == "succeeded", "{p}");
+    }
+    picks.iter().for_each(check_pick);
+    // Table 2's first item in the middle slot, with two others beside it;
+    // each row names the item it was for.
+    let items = ["plate", "bowl", "mug", "wine-glass"];
+    for p in picks {
+        let o = p["object"].as_str().unwrap();
+        assert!(items.contains(&o), "{o} is not a rack item: {p}");
+        assert_eq!(p["seed"], 0);
+    }
+}
