@@ -93,7 +93,10 @@ pub struct ExecutiveConfig {
     /// After a successful hold, set the object down with the grasp centre
     /// here (base frame) and let go, before going home: Sec. 6.3's
     /// "pre-written script" placing each unloaded item on a surface to the
-    /// right. `None` keeps holding it.
+    /// right. The way there, straight or by way of home, is checked against
+    /// the scene's obstacles ([`put_away_route`]); when both touch one the
+    /// object is kept in the hand and the result says why. `None` keeps
+    /// holding it.
     pub put_away_at: Option<Point3<f64>>,
 }
 
@@ -334,6 +337,9 @@ pub struct Executive<'a> {
     obstacles: Option<planner::CollisionWorld>,
     /// Joint configuration for [`ExecutiveConfig::put_away_at`].
     put_away: Option<Vec<f64>>,
+    /// What the way to the put-away pose is checked against: the scene's
+    /// obstacles when known, else the table.
+    put_away_world: planner::CollisionWorld,
 }
 
 impl<'a> Executive<'a> {
@@ -370,6 +376,9 @@ impl<'a> Executive<'a> {
                     .map_err(|e| ExecutiveError::Config(format!("grasp choice: {e}")))?,
             ),
         };
+        let obstacles_or_table = obstacles
+            .clone()
+            .unwrap_or_else(|| planner::CollisionWorld::with_table(&robot, 0.0));
         let put_away = cfg
             .put_away_at
             .map(|p| put_away_configuration(&robot, &p))
@@ -389,6 +398,7 @@ impl<'a> Executive<'a> {
             next_plan_id: 1,
             obstacles,
             put_away,
+            put_away_world: obstacles_or_table,
         })
     }
 
@@ -793,9 +803,29 @@ impl<'a> Executive<'a> {
         result
     }
 
-    /// Sets the held object down at `q` and lets go.
+    /// Sets the held object down at `q` and lets go, straight there or by
+    /// way of home, whichever is clear of the obstacles; keeps holding it
+    /// when neither is.
     fn put_away(&mut self, q: &[f64]) -> Result<(), StepFailure> {
-        self.move_to(q, "putting the object away")?;
+        let status = self.refresh_status(self.cfg.status_timeout)?.clone();
+        let home = self.robot.config().driver.home.clone();
+        let route = put_away_route(
+            &self.robot,
+            &self.put_away_world,
+            &status.positions,
+            q,
+            &home,
+            status.gripper_opening,
+        )
+        .map_err(|why| {
+            fail(
+                pick_result_t::OUTCOME_FAULT,
+                format!("not putting the object away, still holding it: {why}"),
+            )
+        })?;
+        for waypoint in &route {
+            self.move_to(waypoint, "putting the object away")?;
+        }
         self.gripper(self.robot.config().gripper.max_opening, "letting go")?;
         Ok(())
     }
@@ -935,6 +965,65 @@ fn put_away_configuration(robot: &Robot, p: &Point3<f64>) -> Result<Vec<f64>, Ex
     )))
 }
 
+/// Largest joint step between the configurations checked along a move.
+const ROUTE_CHECK_STEP_RAD: f64 = 0.02;
+
+/// The first contact along the joint-space line from `a` to `b` (as
+/// `move_to` drives it), checked every [`ROUTE_CHECK_STEP_RAD`], with the
+/// fraction of the way it is at.
+fn first_contact(
+    robot: &Robot,
+    world: &planner::CollisionWorld,
+    a: &[f64],
+    b: &[f64],
+    opening: f64,
+) -> Option<(f64, String)> {
+    let widest = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (y - x).abs())
+        .fold(0.0, f64::max);
+    let steps = (widest / ROUTE_CHECK_STEP_RAD).ceil().max(1.0) as usize;
+    (0..=steps).find_map(|k| {
+        let t = k as f64 / steps as f64;
+        let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect();
+        match world.check(robot, &q, opening) {
+            Ok(None) => None,
+            Ok(Some(contact)) => Some((t, contact.to_string())),
+            Err(e) => Some((t, e.to_string())),
+        }
+    })
+}
+
+/// Waypoints from `from` to the put-away configuration `to` that keep the
+/// arm and hand (open by `opening`) clear of `world`: straight there, or by
+/// way of `via` (home). The held object itself is not modelled. The error
+/// says what each way touches.
+pub fn put_away_route(
+    robot: &Robot,
+    world: &planner::CollisionWorld,
+    from: &[f64],
+    to: &[f64],
+    via: &[f64],
+    opening: f64,
+) -> Result<Vec<Vec<f64>>, String> {
+    let direct = match first_contact(robot, world, from, to, opening) {
+        None => return Ok(vec![to.to_vec()]),
+        Some((t, what)) => format!("straight there, {what} {:.0} % of the way", 100.0 * t),
+    };
+    let legs = [(from, via, "home"), (via, to, "from home")];
+    match legs
+        .iter()
+        .find_map(|(a, b, name)| first_contact(robot, world, a, b, opening).map(|c| (name, c)))
+    {
+        None => Ok(vec![via.to_vec(), to.to_vec()]),
+        Some((name, (t, what))) => Err(format!(
+            "{direct}; by way of home, {what} {:.0} % of the way {name}",
+            100.0 * t
+        )),
+    }
+}
+
 /// `hypotheses` most accessible first (Sec. 6.3, `planner::accessibility`
 /// with its default weights) against `world`'s obstacles, each with its
 /// terms; ties keep the locator's order.
@@ -1061,6 +1150,63 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(nan.contains("expected finite"), "{nan}");
+    }
+
+    #[test]
+    fn the_way_to_the_put_away_pose_avoids_obstacles_or_keeps_the_object() {
+        for name in ["stair1", "stair2"] {
+            let robot = Robot::load(name).unwrap();
+            let [x0, y0] = robot.work_xy();
+            let top = robot.config().table.top_z;
+            let lifted = put_away_configuration(&robot, &Point3::new(x0, y0, top + 0.3)).unwrap();
+            let to = put_away_configuration(&robot, &Point3::new(x0 - 0.1, y0 - 0.36, top + 0.15))
+                .unwrap();
+            let home = robot.config().driver.home.clone();
+            let opening = 0.02;
+            let cube = |name: &str, at: Vector3<f64>, half: f64| {
+                planner::Obstacle::cuboid(
+                    name,
+                    nalgebra::Isometry3::translation(at.x, at.y, at.z),
+                    Vector3::repeat(half),
+                )
+            };
+            let clear = planner::CollisionWorld::with_table(&robot, 0.0);
+            let route = put_away_route(&robot, &clear, &lifted, &to, &home, opening).unwrap();
+            assert_eq!(route, vec![to.clone()], "{name}: straight there");
+
+            // A block where the hand passes half way there.
+            let mid: Vec<f64> = lifted.iter().zip(&to).map(|(a, b)| (a + b) / 2.0).collect();
+            let mut walled = clear.clone();
+            walled.add(cube(
+                "block",
+                robot.tool_pose(&mid).unwrap().translation.vector,
+                0.03,
+            ));
+            assert!(first_contact(&robot, &walled, &lifted, &to, opening).is_some());
+            // (STAIR 2 goes by way of home; STAIR 1's way from home passes
+            // the block too.)
+            match put_away_route(&robot, &walled, &lifted, &to, &home, opening) {
+                Ok(route) => {
+                    assert_eq!(route, vec![home.clone(), to.clone()], "{name}");
+                    assert!(first_contact(&robot, &walled, &lifted, &home, opening).is_none());
+                    assert!(first_contact(&robot, &walled, &home, &to, opening).is_none());
+                }
+                Err(e) => assert!(e.contains("block"), "{name}: {e}"),
+            }
+
+            // A crate over the put-away point: no way there at all.
+            let mut boxed = clear.clone();
+            boxed.add(cube(
+                "crate",
+                robot.tool_pose(&to).unwrap().translation.vector,
+                0.06,
+            ));
+            let e = put_away_route(&robot, &boxed, &lifted, &to, &home, opening).unwrap_err();
+            assert!(
+                e.contains("straight there") && e.contains("by way of home") && e.contains("crate"),
+                "{name}: {e}"
+            );
+        }
     }
 
     #[test]
