@@ -63,7 +63,14 @@ fn oracle_candidates_locate_near_the_labels_and_every_scene_is_counted() {
         mean < 0.3,
         "locator error {mean} cm on exact candidates:\n{stdout}"
     );
-    assert_eq!(all.4, 0, "every scene located: {stdout}");
+    // A perfect detector reports only the labels a view sees: a scene goes
+    // without a point only when a view sees none (a mug's handle behind its
+    // body), and says so.
+    assert!(all.4 < all.1, "some scenes located: {stdout}");
+    let unlocated = stdout.lines().filter(|l| l.starts_with("no point for"));
+    for l in unlocated {
+        assert!(l.contains("without candidates: [scene"), "{l}");
+    }
 
     // Determinism: the same seed prints the same table.
     let again = eval_locate(&["--scenes", "12", "--oracle", "--seed", "5"]);
@@ -79,14 +86,17 @@ fn oracle_candidates_locate_near_the_labels_and_every_scene_is_counted() {
         "--correspondence",
     ]);
     let checked = String::from_utf8_lossy(&checked.stdout).to_string();
-    let all = rows(&checked).pop().unwrap();
-    assert_eq!(all.1, 12, "{checked}");
-    if all.4 > 0 {
-        assert!(
-            checked.contains("correspondence"),
-            "the reason is named: {checked}"
-        );
-    }
+    let checked_all = rows(&checked).pop().unwrap();
+    assert_eq!(checked_all.1, 12, "{checked}");
+    assert!(checked_all.4 >= all.4, "{checked}");
+    let named = checked
+        .lines()
+        .filter(|l| l.starts_with("no point for") && l.contains("correspondence"))
+        .count();
+    assert!(
+        checked_all.4 - all.4 <= named,
+        "the check's rejections are named: {checked}"
+    );
 }
 
 #[test]

@@ -24,8 +24,9 @@ pub struct EvalLocateArgs {
     spread_deg: f64,
     #[arg(long, default_value_t = 100)]
     seed: u64,
-    /// Use the labels' true projections as the candidates instead of the
-    /// detector's: separates the locator's error from the detector's.
+    /// Use the true projections of the labels each view sees as the
+    /// candidates instead of the detector's: separates the locator's error
+    /// from the detector's.
     #[arg(long)]
     oracle: bool,
     /// Detect with each scene's class-specific model (Sec. 6.4).
@@ -103,12 +104,18 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
                 },
             )?;
             let candidates = if args.oracle {
-                ls.grasps
-                    .iter()
-                    .filter_map(|g| cam.project(&nalgebra::center(&g.a, &g.b)))
-                    .map(|px| locate::Candidate {
-                        u: px.x,
-                        v: px.y,
+                // What a perfect detector would report: the labels this view
+                // sees, in the image and not hidden behind something opaque.
+                let seen = objects::scene::LabelledScene {
+                    camera: cam,
+                    ..ls.clone()
+                }
+                .image_labels()?;
+                seen.iter()
+                    .filter(|l| l.visibility == objects::scene::Visibility::Visible)
+                    .map(|l| locate::Candidate {
+                        u: l.centre.x,
+                        v: l.centre.y,
                         probability: 0.9,
                         wrist_angle: 0.0,
                         depth: None,

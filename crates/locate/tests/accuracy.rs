@@ -4,7 +4,6 @@ mod common;
 
 use locate::{Locator, LocatorConfig};
 use nalgebra::Point3;
-use rand::Rng;
 
 #[test]
 fn noise_free_rays_recover_the_point_within_one_cell() {
@@ -12,17 +11,9 @@ fn noise_free_rays_recover_the_point_within_one_cell() {
     let mut locator = Locator::new(cfg.clone()).unwrap();
     for seed in 0..10u64 {
         let mut rng = common::rng(100 + seed);
-        let truth = Point3::new(
-            rng.gen_range(0.3..0.5),
-            rng.gen_range(-0.1..0.1),
-            rng.gen_range(0.05..0.2),
-        );
+        let truth = common::random_point(&mut rng, 0.05..0.2);
         let cams = common::ring(&mut rng, 2, truth);
-        let views: Vec<_> = cams
-            .iter()
-            .enumerate()
-            .map(|(i, c)| common::view(&mut rng, &format!("v{i}"), c, &truth, 0.0, 4, false))
-            .collect();
+        let views = common::exact_views(&mut rng, &cams, &truth, 4);
         let best = locator.locate(&views, None).unwrap().hypotheses[0];
         let err = (best.position - truth).norm();
         assert!(
@@ -40,9 +31,9 @@ fn noise_free_rays_recover_the_point_within_one_cell() {
 #[test]
 fn narrow_angle_views_give_the_crossing_not_the_nearest_cell_centre() {
     // Two views 20 degrees apart in azimuth looking steeply down (rays
-    // meeting at under 7 degrees), as a wrist camera
-    // moved a little: the rays' intersection is several cells long, and a
-    // cell centre there can be nearer both rays than the one at the crossing.
+    // meeting at under 7 degrees), as a wrist camera moved a little: the
+    // rays' intersection is several cells long, and a cell centre there can
+    // be nearer both rays than the one at the crossing.
     let cfg = LocatorConfig {
         top_k: 1,
         ..common::small_config()
@@ -51,11 +42,7 @@ fn narrow_angle_views_give_the_crossing_not_the_nearest_cell_centre() {
     let mut worst: f64 = 0.0;
     for seed in 0..20u64 {
         let mut rng = common::rng(300 + seed);
-        let truth = Point3::new(
-            rng.gen_range(0.3..0.5),
-            rng.gen_range(-0.1..0.1),
-            rng.gen_range(0.02..0.1),
-        );
+        let truth = common::random_point(&mut rng, 0.02..0.1);
         let cams: Vec<_> = [-10f64, 10.0]
             .iter()
             .map(|az| {
@@ -70,11 +57,7 @@ fn narrow_angle_views_give_the_crossing_not_the_nearest_cell_centre() {
                 common::camera(eye, truth)
             })
             .collect();
-        let views: Vec<_> = cams
-            .iter()
-            .enumerate()
-            .map(|(i, c)| common::view(&mut rng, &format!("v{i}"), c, &truth, 0.0, 0, false))
-            .collect();
+        let views = common::exact_views(&mut rng, &cams, &truth, 0);
         let best = locator.locate(&views, None).unwrap().hypotheses[0];
         worst = worst.max((best.position - truth).norm());
     }
@@ -95,11 +78,7 @@ fn mean_error(views_per_trial: usize, trials: u64) -> f64 {
     let mut total = 0.0;
     for t in 0..trials {
         let mut rng = common::rng(1000 + t);
-        let truth = Point3::new(
-            rng.gen_range(0.3..0.5),
-            rng.gen_range(-0.1..0.1),
-            rng.gen_range(0.05..0.2),
-        );
+        let truth = common::random_point(&mut rng, 0.05..0.2);
         let cams = common::ring(&mut rng, views_per_trial, truth);
         // The images are taken from the true poses, but the locator is told
         // the measured ones: ~1 mm position error (Sec. 3.4, footnote 4) and

@@ -25,11 +25,7 @@ fn run(invert_second: bool) -> Result<locate::Located, locate::LocateError> {
     let truth = Point3::new(0.4, 0.02, 0.1);
     let mut rng = common::rng(9);
     let cams = common::ring(&mut rng, 2, truth);
-    let views: Vec<_> = cams
-        .iter()
-        .enumerate()
-        .map(|(i, c)| common::view(&mut rng, &format!("v{i}"), c, &truth, 0.0, 0, false))
-        .collect();
+    let views: Vec<_> = common::exact_views(&mut rng, &cams, &truth, 0);
     // A smooth pattern: windows a few pixels apart (cell centres are not the
     // exact point) still correlate, as on real surfaces.
     let stamp: Vec<u8> = (0..17 * 17)

@@ -9,10 +9,7 @@ fn two_views() -> Vec<locate::View> {
     let truth = Point3::new(0.4, 0.0, 0.1);
     let mut rng = common::rng(1);
     let cams = common::ring(&mut rng, 2, truth);
-    cams.iter()
-        .enumerate()
-        .map(|(i, c)| common::view(&mut rng, &format!("v{i}"), c, &truth, 0.0, 2, false))
-        .collect()
+    common::exact_views(&mut rng, &cams, &truth, 2)
 }
 
 fn locate(views: &[locate::View]) -> Result<locate::Located, LocateError> {

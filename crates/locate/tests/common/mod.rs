@@ -20,6 +20,29 @@ pub fn small_config() -> LocatorConfig {
     }
 }
 
+/// One noise-free monocular [`view`] of `truth` per camera, named v0, v1, ...
+pub fn exact_views(
+    rng: &mut ChaCha8Rng,
+    cams: &[PinholeCamera],
+    truth: &Point3<f64>,
+    clutter: usize,
+) -> Vec<View> {
+    cams.iter()
+        .enumerate()
+        .map(|(i, c)| view(rng, &format!("v{i}"), c, truth, 0.0, clutter, false))
+        .collect()
+}
+
+/// A random true grasp point in the middle of [`small_config`]'s grid,
+/// `z` metres up.
+pub fn random_point(rng: &mut ChaCha8Rng, z: std::ops::Range<f64>) -> Point3<f64> {
+    Point3::new(
+        rng.gen_range(0.3..0.5),
+        rng.gen_range(-0.1..0.1),
+        rng.gen_range(z),
+    )
+}
+
 /// A camera at `eye` looking at `target`.
 pub fn camera(eye: Point3<f64>, target: Point3<f64>) -> PinholeCamera {
     PinholeCamera::look_at(
