@@ -308,11 +308,6 @@ impl PreparedView {
         eq4.max(f.ln_stereo)
     }
 
-    /// K of Eq. 4: one value per view, the cells on the ray from the camera
-    /// through the grid's centre. Per-ray K would vary only with where the
-    /// grid's boundary cuts each ray, which says nothing about grasps but
-    /// pulls the maximum of Eq. 9 towards the grid's edges (seen on rendered
-    /// scenes: the best cell slid along the rays' crossing to the floor).
     /// Eq. 9's term of this view near `p`, linearised for Gauss-Newton:
     /// the ray (or stereo point) that dominates the field at `p`, as scaled
     /// residuals (pixels over sigma, and depth over sigma_w for stereo) with
@@ -371,6 +366,11 @@ impl PreparedView {
         Some(Linearised { weight, rows })
     }
 
+    /// K of Eq. 4: one value per view, the cells on the ray from the camera
+    /// through the grid's centre. Per-ray K would vary only with where the
+    /// grid's boundary cuts each ray, which says nothing about grasps but
+    /// pulls the maximum of Eq. 9 towards the grid's edges (seen on rendered
+    /// scenes: the best cell slid along the rays' crossing to the floor).
     #[inline]
     pub fn cells_on_ray(&self) -> f64 {
         self.k_cells
