@@ -244,6 +244,7 @@ impl Drop for BackgroundRenderer {
 /// scenes may wait; beyond that the physics waits for the writer, so none
 /// is dropped.
 struct SnapshotWriter {
+    dir: PathBuf,
     jobs: Option<mpsc::SyncSender<(render::Scene, PinholeCamera, PathBuf)>>,
     thread: Option<JoinHandle<Result<u64, SimError>>>,
 }
@@ -252,7 +253,7 @@ struct SnapshotWriter {
 const SNAPSHOT_QUEUE: usize = 4;
 
 impl SnapshotWriter {
-    fn start() -> Result<SnapshotWriter, SimError> {
+    fn start(dir: PathBuf) -> Result<SnapshotWriter, SimError> {
         let (jobs, job_rx) =
             mpsc::sync_channel::<(render::Scene, PinholeCamera, PathBuf)>(SNAPSHOT_QUEUE);
         let thread = std::thread::Builder::new()
@@ -266,8 +267,12 @@ impl SnapshotWriter {
                 }
                 Ok(written)
             })
-            .map_err(|e| SimError::BadOption(format!("cannot start the snapshot thread: {e}")))?;
+            .map_err(|e| SimError::Io {
+                path: dir.display().to_string(),
+                message: format!("cannot start the snapshot thread: {e}"),
+            })?;
         Ok(SnapshotWriter {
+            dir,
             jobs: Some(jobs),
             thread: Some(thread),
         })
@@ -288,8 +293,13 @@ impl SnapshotWriter {
             Ok(())
         } else {
             // The writer stopped: only an error does that.
-            self.finish()
-                .and_then(|_| Err(SimError::BadOption("the snapshot thread stopped".into())))
+            let dir = self.dir.display().to_string();
+            self.finish().and_then(|_| {
+                Err(SimError::Io {
+                    path: dir,
+                    message: "the snapshot thread stopped".into(),
+                })
+            })
         }
     }
 
@@ -299,7 +309,10 @@ impl SnapshotWriter {
         match self.thread.take().map(JoinHandle::join) {
             None => Ok(0),
             Some(Ok(result)) => result,
-            Some(Err(_)) => Err(SimError::BadOption("the snapshot thread panicked".into())),
+            Some(Err(_)) => Err(SimError::Io {
+                path: self.dir.display().to_string(),
+                message: "the snapshot thread panicked".into(),
+            }),
         }
     }
 }
@@ -385,13 +398,9 @@ impl<'a> SimNode<'a> {
             }
             _ => None,
         };
-        let snapshot_writer = match (&options.snapshot_every, &options.snapshot_dir) {
-            (Some(_), Some(_)) => Some(SnapshotWriter::start()?),
-            _ => None,
-        };
         Ok(SimNode {
             renderer,
-            snapshot_writer,
+            snapshot_writer: None,
             status: Every::new(rate).ok_or_else(|| {
                 SimError::BadOption(format!("status rate {rate} Hz, expected > 0"))
             })?,
@@ -531,9 +540,11 @@ impl<'a> SimNode<'a> {
                     .snapshot_view
                     .unwrap_or_else(|| View::default_for(&self.sim));
                 let path = dir.join(format!("snapshot_{:08.3}.png", t));
-                if let Some(w) = &mut self.snapshot_writer {
-                    w.submit(view::scene(&self.sim), v.camera()?, path)?;
-                }
+                let writer = match &mut self.snapshot_writer {
+                    Some(w) => w,
+                    None => self.snapshot_writer.insert(SnapshotWriter::start(dir)?),
+                };
+                writer.submit(view::scene(&self.sim), v.camera()?, path)?;
             }
         }
         Ok(())
@@ -591,7 +602,7 @@ impl<'a> SimNode<'a> {
         // The frame being rendered is not lost, nor any snapshot.
         self.publish_rendered(true)?;
         if let Some(mut w) = self.snapshot_writer.take() {
-            self.summary.snapshots = w.finish()?;
+            self.summary.snapshots += w.finish()?;
         }
         self.summary.sim_time = self.sim.time() - t0;
         self.summary.wall_time = start.elapsed().as_secs_f64();

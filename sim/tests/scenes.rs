@@ -198,11 +198,21 @@ fn snapshots_and_a_gif_of_the_scene() {
     .unwrap();
     let summary = node.run(&AtomicBool::new(false)).unwrap();
     assert_eq!(summary.snapshots, 3, "t = 0, 0.25, 0.5");
-    let mut pngs: Vec<_> = std::fs::read_dir(dir.path())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    pngs.sort();
+    // Rendered on their own thread, but every one is on disk when run
+    // returns; and a second run goes on writing them.
+    let pngs = |dir: &std::path::Path| -> Vec<_> {
+        let mut v: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(pngs(dir.path()).len(), 3);
+    let again = node.run(&AtomicBool::new(false)).unwrap();
+    assert_eq!(again.snapshots, 5, "and t = 0.75, 1.0");
+    let pngs = pngs(dir.path());
+    assert_eq!(pngs.len(), 5);
     let img = image::open(&pngs[0]).unwrap().to_rgb8();
     assert_eq!(img.dimensions(), (96, 72));
     // The rack and the objects are in view: the image is not one colour.
