@@ -106,12 +106,8 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
             let candidates = if args.oracle {
                 // What a perfect detector would report: the labels this view
                 // sees, in the image and not hidden behind something opaque.
-                let seen = objects::scene::LabelledScene {
-                    camera: cam,
-                    ..ls.clone()
-                }
-                .image_labels()?;
-                seen.iter()
+                ls.image_labels_from(&cam)?
+                    .iter()
                     .filter(|l| l.visibility == objects::scene::Visibility::Visible)
                     .map(|l| locate::Candidate {
                         u: l.centre.x,

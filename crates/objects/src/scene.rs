@@ -516,8 +516,16 @@ impl LabelledScene {
     /// The grasp labels projected into the image, with visibility from ray
     /// casts against the scene (see [`Visibility`]).
     pub fn image_labels(&self) -> Result<Vec<ImageLabel>, render::RenderError> {
+        self.image_labels_from(&self.camera)
+    }
+
+    /// [`Self::image_labels`] as another camera would see them (another
+    /// view of the same scene).
+    pub fn image_labels_from(
+        &self,
+        cam: &PinholeCamera,
+    ) -> Result<Vec<ImageLabel>, render::RenderError> {
         let prepared = render::PreparedScene::new(&self.scene)?;
-        let cam = &self.camera;
         Ok(self
             .grasps
             .iter()
