@@ -39,6 +39,9 @@ pub struct ExecutiveArgs {
     /// Hypotheses tried after a failed grasp.
     #[arg(long, default_value_t = 1)]
     pub retries: usize,
+    /// Wrist-camera views to triangulate from (at least 2; STAIR 1).
+    #[arg(long)]
+    pub views: Option<usize>,
     /// Seconds to wait for a camera image at a viewpoint (default 10).
     #[arg(long)]
     pub image_timeout: Option<f64>,
@@ -101,6 +104,9 @@ pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
         },
         ..ExecutiveConfig::default()
     };
+    if let Some(v) = args.views {
+        cfg.views = v;
+    }
     if let Some(p) = &args.look_at {
         cfg.look_at = parse_point(p, "--look-at")?;
     }
@@ -136,6 +142,10 @@ pub struct DemoArgs {
     /// Picks to perform.
     #[arg(long, default_value_t = 5)]
     trials: usize,
+    /// Wrist-camera views the executive triangulates from (STAIR 1; at
+    /// least 2, default the executive's).
+    #[arg(long)]
+    views: Option<usize>,
     /// Seed of the first trial's scene (trial k uses seed + k).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -691,6 +701,9 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         "--hold".into(),
         args.hold.to_string(),
     ];
+    if let Some(v) = args.views {
+        executive.extend(["--views".into(), v.to_string()]);
+    }
     // A rack holds several items: Sec. 6.3 takes the most accessible, sets
     // it down on the table to the rack's right, and unloads the next.
     let unloading = args.scene == "dishwasher";

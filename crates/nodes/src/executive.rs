@@ -239,6 +239,9 @@ pub fn wrist_viewpoints(
                     continue;
                 };
                 let sees = cam.project(&cfg.look_at).is_some_and(|p| cam.contains(&p));
+                if sees && sees_own_arm(robot, &cam, &solution.q) {
+                    continue;
+                }
                 if let (true, Some(seen_from)) =
                     (sees, Unit::try_new(cam.centre() - cfg.look_at, 1e-9))
                 {
@@ -317,6 +320,45 @@ pub fn wrist_viewpoints(
         .into_iter()
         .map(|c| candidates[c].q.clone())
         .collect())
+}
+
+/// Whether any link of the arm that does not carry the camera shows in its
+/// image at `q`. The detector has never seen a robot and fires on its
+/// rounded grey links as readily as on an object; a view over the arm's own
+/// base then puts the best 3-D point in the air between the two.
+/// Conservative: each capsule is sampled along its axis every half radius,
+/// at its centre line and at 14 points on the sphere around each sample.
+fn sees_own_arm(robot: &Robot, cam: &camera::PinholeCamera, q: &[f64]) -> bool {
+    let Ok(capsules) = robot.link_capsules(q) else {
+        return true;
+    };
+    let links = &robot.config().links;
+    // Links on the hand's frame move with the camera, behind or beside it.
+    let hand_frame = robot.dof();
+    let directions: Vec<Vector3<f64>> = [-1.0f64, 0.0, 1.0]
+        .iter()
+        .flat_map(|&x| [-1.0f64, 0.0, 1.0].map(move |y| (x, y)))
+        .flat_map(|(x, y)| [-1.0f64, 0.0, 1.0].map(move |z| Vector3::new(x, y, z)))
+        .filter(|d| {
+            let n = d.abs().sum();
+            n == 0.0 || n == 1.0 || n == 3.0
+        })
+        .map(|d| d.try_normalize(1e-12).unwrap_or(d))
+        .collect();
+    capsules
+        .iter()
+        .filter(|c| links[c.link].frame < hand_frame)
+        .any(|c| {
+            let axis = c.b - c.a;
+            let n = (axis.norm() / (0.5 * c.radius.max(1e-3))).ceil().max(1.0) as usize;
+            (0..=n).any(|k| {
+                let centre = c.a + axis * (k as f64 / n as f64);
+                directions.iter().any(|d| {
+                    cam.project(&(centre + d * c.radius))
+                        .is_some_and(|px| cam.contains(&px))
+                })
+            })
+        })
 }
 
 /// The live connection to the bus for one robot.
@@ -483,6 +525,7 @@ impl<'a> Executive<'a> {
         &mut self,
         mut t: joint_trajectory_t,
         what: &str,
+        start: PlanStart,
     ) -> Result<arm_status_t, StepFailure> {
         // A plan starts where the arm was when it was made; grasping moves
         // the arm a little (the fingers push on the object). Rather than
@@ -515,7 +558,18 @@ impl<'a> Executive<'a> {
                 off_max = off_max.max((a - b).abs());
                 lead = lead.max((a - b).abs() / (0.5 * j.max_velocity));
             }
-            if off_max > 0.3 {
+            let shifted = match start {
+                PlanStart::LeadIn => None,
+                PlanStart::Shifted if off_max > 1e-4 => shifted_to(&t, &now, &self.robot),
+                PlanStart::Shifted => None,
+            };
+            if let Some(points) = shifted {
+                tracing::info!(
+                    "executive: {what}: the arm is {off_max:.2} rad from the plan's start; \
+                     moving relative to where it is"
+                );
+                t.points = points;
+            } else if off_max > 0.3 {
                 return Err(fail(
                     pick_result_t::OUTCOME_FAULT,
                     format!("{what}: the plan starts {off_max:.2} rad from where the arm is"),
@@ -553,6 +607,45 @@ impl<'a> Executive<'a> {
                 ));
             }
             Ok(s.plan_id == plan_id && s.state == arm_status_t::STATE_DONE)
+        })?;
+        let goal = t
+            .points
+            .last()
+            .map(|p| p.positions.clone())
+            .unwrap_or_default();
+        self.settle(plan_id, &goal, what)
+    }
+
+    /// Waits after a trajectory's time is up until the arm has caught up
+    /// with its last point: under position control the joints lag behind a
+    /// moving command, and the next plan (or image) should start from where
+    /// the arm stops, not from where it was on the way. Gives up after
+    /// [`SETTLE_TIME_S`] of robot time: a blocked arm (fingers on the
+    /// object) never gets there, and the next step copes with that.
+    fn settle(
+        &mut self,
+        plan_id: i64,
+        goal: &[f64],
+        what: &str,
+    ) -> Result<arm_status_t, StepFailure> {
+        let mut since: Option<i64> = None;
+        let timeout = self.cfg.status_timeout + Duration::from_secs_f64(SETTLE_TIME_S);
+        let what_owned = what.to_string();
+        self.wait_status(timeout, what, |s| {
+            if s.plan_id == plan_id && s.state == arm_status_t::STATE_FAULT {
+                return Err(fail(
+                    pick_result_t::OUTCOME_FAULT,
+                    format!("{what_owned}: the arm faulted: {}", s.fault_message),
+                ));
+            }
+            let t0 = *since.get_or_insert(s.utime);
+            let off = s
+                .positions
+                .iter()
+                .zip(goal)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            Ok(off < SETTLE_TOLERANCE_RAD || (s.utime - t0) as f64 * 1e-6 >= SETTLE_TIME_S)
         })
     }
 
@@ -570,7 +663,7 @@ impl<'a> Executive<'a> {
                 )
             })?;
         let msg = traj.to_lcm(self.robot.name(), 0, 0);
-        self.publish_trajectory(msg, what)
+        self.publish_trajectory(msg, what, PlanStart::LeadIn)
     }
 
     fn gripper(&mut self, opening: f64, what: &str) -> Result<arm_status_t, StepFailure> {
@@ -726,10 +819,20 @@ impl<'a> Executive<'a> {
     /// Grasp, lift and hold with a planned result; Ok(opening held) or why not.
     fn execute(&mut self, plan: &plan_result_t) -> Result<f64, StepFailure> {
         self.gripper(plan.opening, "opening the hand")?;
-        self.publish_trajectory(plan.transit.clone(), "moving to the pre-grasp pose")?;
-        self.publish_trajectory(plan.approach.clone(), "approaching the grasp")?;
+        self.publish_trajectory(
+            plan.transit.clone(),
+            "moving to the pre-grasp pose",
+            PlanStart::LeadIn,
+        )?;
+        self.publish_trajectory(
+            plan.approach.clone(),
+            "approaching the grasp",
+            PlanStart::LeadIn,
+        )?;
         let closed = self.gripper(0.0, "closing the hand")?;
-        self.publish_trajectory(plan.lift.clone(), "lifting")?;
+        // The hand is where the approach stopped, on or against the object:
+        // lift from there rather than first returning to the planned grasp.
+        self.publish_trajectory(plan.lift.clone(), "lifting", PlanStart::Shifted)?;
         let held = self.wait_robot_time(self.cfg.hold_seconds, "holding")?;
         let min = self.robot.config().gripper.min_opening;
         // Something between the fingers keeps them apart; an empty hand
@@ -963,6 +1066,42 @@ fn put_away_configuration(robot: &Robot, p: &Point3<f64>) -> Result<Vec<f64>, Ex
         [p.x, p.y, p.z],
         last.map_or_else(String::new, |e| e.to_string())
     )))
+}
+
+/// How a trajectory begins when the arm is not where its plan starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum PlanStart {
+    /// A short first segment from where the arm is to the plan's start.
+    LeadIn,
+    /// The whole plan moved by the difference, so the motion happens
+    /// relative to where the arm is (a lift from wherever the hand closed),
+    /// when that keeps it within the joint limits; else as `LeadIn`.
+    Shifted,
+}
+
+/// Joint tolerance within which the arm counts as arrived.
+const SETTLE_TOLERANCE_RAD: f64 = 0.01;
+/// Robot time the arm gets to arrive after a trajectory's end.
+const SETTLE_TIME_S: f64 = 1.0;
+
+/// `t`'s points moved by `now - t.points[0]`, or `None` if one of them
+/// would leave the joint limits.
+fn shifted_to(
+    t: &joint_trajectory_t,
+    now: &[f64],
+    robot: &Robot,
+) -> Option<Vec<lcmtypes::stair::trajectory_point_t>> {
+    let first = t.points.first()?.positions.clone();
+    t.points
+        .iter()
+        .map(|p| {
+            let mut p = p.clone();
+            for ((x, a), b) in p.positions.iter_mut().zip(&first).zip(now) {
+                *x += b - a;
+            }
+            robot.check_limits(&p.positions).ok().map(|()| p)
+        })
+        .collect()
 }
 
 /// Largest joint step between the configurations checked along a move.
@@ -1265,6 +1404,7 @@ mod tests {
         for q in &views {
             robot.check_limits(q).unwrap();
             let cam = robot.camera("wrist", q).unwrap();
+            assert!(!sees_own_arm(&robot, &cam, q), "view {q:?} shows the arm");
             let px = cam.project(&cfg.look_at).expect("in front of the camera");
             let i = cam.intrinsics();
             // The work point is well inside the image.
@@ -1296,6 +1436,52 @@ mod tests {
             let cam = robot.camera("wrist", q).unwrap();
             assert!(cam.project(&near.look_at).is_some_and(|p| cam.contains(&p)));
         }
+    }
+
+    #[test]
+    fn a_lift_shifted_to_the_arm_keeps_its_motion_or_is_refused_at_a_limit() {
+        let robot = Robot::load("stair1").unwrap();
+        let home = robot.config().driver.home.clone();
+        let point = |t: f64, dq: f64| lcmtypes::stair::trajectory_point_t {
+            time_from_start: t,
+            num_joints: home.len() as i32,
+            positions: home.iter().map(|q| q + dq).collect(),
+            velocities: vec![0.0; home.len()],
+        };
+        let t = joint_trajectory_t {
+            points: vec![point(0.0, 0.0), point(1.0, 0.1)],
+            num_points: 2,
+            ..Default::default()
+        };
+        let now: Vec<f64> = home.iter().map(|q| q - 0.05).collect();
+        let shifted = shifted_to(&t, &now, &robot).unwrap();
+        for (k, p) in shifted.iter().enumerate() {
+            for (j, x) in p.positions.iter().enumerate() {
+                let planned = t.points[k].positions[j];
+                assert!((x - (planned - 0.05)).abs() < 1e-12, "point {k} joint {j}");
+            }
+            assert_eq!(p.time_from_start, t.points[k].time_from_start);
+        }
+        // Moved past a joint limit: not shifted (the caller leads in instead).
+        let mut beyond = now.clone();
+        beyond[0] = robot.upper_limits()[0] - 0.01;
+        let mut t_up = t.clone();
+        t_up.points[1].positions[0] = t.points[0].positions[0] + 0.5;
+        assert!(shifted_to(&t_up, &beyond, &robot).is_none());
+    }
+
+    #[test]
+    fn a_view_back_over_the_base_shows_the_arm() {
+        let robot = Robot::load("stair1").unwrap();
+        // The view the executive chose before it checked: the camera behind
+        // the base, looking out over the shoulder at the work point.
+        let over_the_base = [0.0, 2.166, -1.228, -1.898, 0.0];
+        let cam = robot.camera("wrist", &over_the_base).unwrap();
+        assert!(sees_own_arm(&robot, &cam, &over_the_base));
+        // Folded at home, the camera looks away from the arm.
+        let home = robot.config().driver.home.clone();
+        let cam = robot.camera("wrist", &home).unwrap();
+        assert!(!sees_own_arm(&robot, &cam, &home));
     }
 
     #[test]
