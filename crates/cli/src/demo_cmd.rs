@@ -128,7 +128,7 @@ pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
     Ok(())
 }
 
-#[derive(clap::Args, Clone)]
+#[derive(clap::Args, Clone, Debug, PartialEq)]
 pub struct DemoArgs {
     /// Robot: stair1 or stair2.
     #[arg(long, default_value = "stair1")]
@@ -206,6 +206,10 @@ impl DemoArgs {
         }
         if self.class_specific {
             v.push("--class-specific".into());
+        }
+        if let Some(n) = self.views {
+            v.push("--views".into());
+            v.push(n.to_string());
         }
         v
     }
@@ -1064,6 +1068,60 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
 mod tests {
     use super::*;
     use lcmtypes::stair::{object_state_t, pose_t};
+
+    #[derive(clap::Parser)]
+    struct DemoCli {
+        #[command(flatten)]
+        args: DemoArgs,
+    }
+
+    fn parse_demo(argv: &[String]) -> DemoArgs {
+        use clap::Parser;
+        DemoCli::try_parse_from(
+            std::iter::once("stair").chain(argv[1..].iter().map(|s| s.as_str())),
+        )
+        .unwrap()
+        .args
+    }
+
+    #[test]
+    fn the_isolated_re_exec_passes_every_demo_option_on() {
+        let every: Vec<String> = [
+            "demo",
+            "--robot",
+            "stair2",
+            "--object",
+            "mug",
+            "--trials",
+            "3",
+            "--seed",
+            "7",
+            "--scene",
+            "boxes",
+            "--out",
+            "/tmp/x",
+            "--hold",
+            "4",
+            "--model",
+            "m.json",
+            "--pick-timeout",
+            "9",
+            "--record",
+            "r.lcm",
+            "--class-specific",
+            "--views",
+            "3",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let args = parse_demo(&every);
+        assert_eq!(parse_demo(&args.to_argv()), args);
+        // And the defaults stay defaults.
+        let plain = parse_demo(&["demo".to_string()]);
+        assert_eq!(parse_demo(&plain.to_argv()), plain);
+        assert_ne!(plain, args);
+    }
 
     fn truth(utime_s: f64, objects: &[(&str, f64, bool)]) -> sim_ground_truth_t {
         sim_ground_truth_t {
