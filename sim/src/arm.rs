@@ -4,7 +4,7 @@
 //! prismatic joints that close under a force limit.
 
 use ::nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
-use kinematics::{GripperKind, Robot};
+use kinematics::{GripperKind, Robot, PALM_THICKNESS};
 use rapier3d::prelude::*;
 
 use crate::convert;
@@ -26,8 +26,6 @@ const PHANTOM_MASS: f32 = 0.05;
 const PHANTOM_RADIUS: f32 = 0.03;
 /// Share of the gripper's mass in each finger; the rest sits in the palm.
 const FINGER_MASS_SHARE: f64 = 0.2;
-/// Thickness of the palm plate behind the fingers, metres.
-const PALM_THICKNESS: f64 = 0.012;
 
 /// One finger: a body on a prismatic joint whose coordinate is the distance
 /// of its inner face from the grasp centre along its side of the closing axis.

@@ -379,11 +379,15 @@ pub struct HandBox {
     pub is_finger: bool,
 }
 
+/// Thickness of the palm plate behind the fingers, metres (the planner's
+/// hand model and the simulator's hand share it).
+pub const PALM_THICKNESS: f64 = 0.012;
+
 impl Robot {
     /// The hand's boxes at a finger opening (inner faces `opening` apart,
-    /// clamped to the gripper's range), in the tool frame. Fingers extend
-    /// from the grasp centre back to the palm and a little beyond it, so
-    /// that the grasp centre sits between the finger pads.
+    /// clamped to the gripper's range), in the tool frame. Each finger is
+    /// centred on the grasp centre, its tip half a finger length beyond it,
+    /// and the palm lies behind the fingers.
     pub fn hand_boxes(&self, opening: f64) -> Vec<HandBox> {
         let g = &self.config.gripper;
         let opening = opening.clamp(g.min_opening, g.max_opening);
@@ -400,9 +404,9 @@ impl Robot {
             g.finger_width / 2.0,
             g.finger_length / 2.0,
         );
-        // Finger centre: a quarter of the length past the grasp centre is
-        // pad, three quarters lie behind it towards the palm.
-        let along = -g.finger_length / 4.0;
+        // Each finger is centred on the grasp centre along the approach:
+        // half of it past the centre (the tips), half behind it towards the
+        // palm, as the simulator builds the hand.
         let side = opening / 2.0 + g.finger_thickness / 2.0;
         let finger = |offset: Vector3<f64>| HandBox {
             pose: Isometry3::from_parts(Translation3::from(offset), rot),
@@ -412,16 +416,14 @@ impl Robot {
         let mut boxes = Vec::new();
         match g.kind {
             GripperKind::ParallelPlate => {
-                boxes.push(finger(c * side + Vector3::z() * along));
-                boxes.push(finger(-c * side + Vector3::z() * along));
+                boxes.push(finger(c * side));
+                boxes.push(finger(-c * side));
             }
             GripperKind::ThreeFinger => {
                 let spacing = g.finger_spacing.unwrap_or(g.finger_width * 2.0);
-                boxes.push(finger(c * side + Vector3::z() * along));
+                boxes.push(finger(c * side));
                 for s in [-0.5, 0.5] {
-                    boxes.push(finger(
-                        -c * side + lateral * (s * spacing) + Vector3::z() * along,
-                    ));
+                    boxes.push(finger(-c * side + lateral * (s * spacing)));
                 }
             }
         }
@@ -430,11 +432,11 @@ impl Robot {
             g.max_opening / 2.0 + g.finger_thickness,
             g.finger_width
                 .max(g.finger_spacing.unwrap_or(0.0) / 2.0 + g.finger_width / 2.0),
-            0.01,
+            PALM_THICKNESS / 2.0,
         );
         boxes.push(HandBox {
             pose: Isometry3::from_parts(
-                Translation3::from(Vector3::z() * (along - half.z - palm_half.z)),
+                Translation3::from(Vector3::z() * (-half.z - palm_half.z)),
                 rot,
             ),
             half_extents: palm_half,

@@ -22,7 +22,7 @@ pub use accessibility::{
     accessibility, most_accessible_first, Accessibility, AccessibilityWeights,
 };
 pub use grasp::{ApproachKind, GraspPose};
-pub use plan::{PickPlan, Planner, PlannerOptions};
+pub use plan::{clear_of_table, PickPlan, Planner, PlannerOptions, TABLE_CLEARANCE};
 pub use trajectory::{Trajectory, TrajectoryPoint};
 pub use world::{CollisionWorld, Contact, Obstacle};
 

@@ -156,6 +156,45 @@ fn joint_limits(robot: &Robot) -> Vec<JointLimits> {
         .collect()
 }
 
+/// Gap left between the lowest fingertip and the table top (beyond the
+/// collision world's margin) when a grasp is raised off it, metres.
+pub const TABLE_CLEARANCE: f64 = 0.003;
+
+/// `pose` moved straight up, if need be, until its lowest fingertip is
+/// `clearance` above the table top. The fingertips reach half a finger
+/// beyond the grasp centre, so a grasp point on a low object (a phone, a
+/// knife lying flat) would put them into the table; raised, the fingers
+/// close on the object's upper part instead. A point below the table top
+/// would need more than half a finger (and the clearance): nothing would be
+/// between the fingers, and the pose is kept as it is for the collision
+/// check to refuse.
+pub fn clear_of_table(robot: &Robot, mut pose: GraspPose, clearance: f64) -> GraspPose {
+    let rotation = target_rotation(robot, &pose.target);
+    let g = &robot.config().gripper;
+    let lowest = robot
+        .hand_boxes(g.max_opening)
+        .iter()
+        .filter(|b| b.is_finger)
+        .flat_map(|b| {
+            let he = b.half_extents;
+            [-1.0, 1.0].into_iter().flat_map(move |x| {
+                [-1.0, 1.0].into_iter().flat_map(move |y| {
+                    [-1.0, 1.0]
+                        .into_iter()
+                        .map(move |z| b.pose * Point3::new(x * he.x, y * he.y, z * he.z))
+                })
+            })
+        })
+        .map(|corner| (rotation * corner.coords).z + pose.target.position.z)
+        .fold(f64::INFINITY, f64::min);
+    let raise = robot.config().table.top_z + clearance - lowest;
+    if raise > 0.0 && raise <= g.finger_length / 2.0 + clearance {
+        pose.target.position.z += raise;
+        pose.pre_grasp.z += raise;
+    }
+    pose
+}
+
 /// The tool orientation for a grasp target: z along the approach, the
 /// gripper's closing axis along the requested one.
 pub fn target_rotation(robot: &Robot, target: &GraspTarget) -> UnitQuaternion<f64> {
@@ -561,7 +600,9 @@ impl Planner {
         );
         let mut rejected: Vec<(GraspPose, String)> = Vec::new();
         let mut last_error: Option<PlanError> = None;
+        let clearance = self.world.margin() + TABLE_CLEARANCE;
         for pose in poses {
+            let pose = clear_of_table(&self.robot, pose, clearance);
             let (q_grasp, opening, clearance) = match self.grasp_configuration(&pose.target, start)
             {
                 Ok(x) => x,

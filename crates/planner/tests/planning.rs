@@ -114,7 +114,22 @@ fn katana_picks_an_object_near_its_base_from_above() {
     let plan = p.plan_pick(&home, &point, 0.4).unwrap();
     assert_eq!(plan.grasp.kind, ApproachKind::Downward);
     let tool = p.robot().tool_pose(&plan.q_grasp).unwrap();
-    assert!((tool.translation.vector - point.coords).norm() < 1e-3);
+    // Straight above the point: 3 cm up, the fingertips (half a finger
+    // below the grasp centre) would come within the collision margin of the
+    // table, so the hand is raised until they clear it, and no further.
+    let g = &p.robot().config().gripper;
+    let tips = tool.translation.z - g.finger_length / 2.0;
+    let table = p.robot().config().table.top_z;
+    let clear = p.world().margin() + planner::TABLE_CLEARANCE;
+    assert!((tool.translation.vector.xy() - point.coords.xy()).norm() < 1e-3);
+    assert!(
+        point.z - g.finger_length / 2.0 < table + clear,
+        "the point needs the raise"
+    );
+    assert!(
+        (tips - (table + clear)).abs() < 1e-3,
+        "fingertips at {tips}"
+    );
     assert!((tool.rotation * Vector3::z()).dot(&-Vector3::z()) > 0.999);
     // The approach ends at the grasp; the transit starts at home and ends
     // where the approach begins.
@@ -129,7 +144,7 @@ fn katana_picks_an_object_near_its_base_from_above() {
     assert_executable(&p, &plan.lift, 0.0, false);
     // The lift raises the hand by the configured height.
     let lifted = p.robot().tool_pose(plan.lift.final_positions()).unwrap();
-    assert!((lifted.translation.z - point.z - 0.3).abs() < 1e-3);
+    assert!((lifted.translation.z - tool.translation.z - 0.3).abs() < 1e-3);
 }
 
 #[test]
@@ -148,7 +163,7 @@ fn wam_picks_from_the_dishwasher_rack_with_clearance() {
     let mut p = planner("stair2", "dishwasher", PlannerOptions::default());
     let home = p.robot().config().driver.home.clone();
     let (x0, y0) = scenes::work_centre(p.robot());
-    let point = Point3::new(x0 + 0.02, y0 + 0.05, 0.12);
+    let point = Point3::new(x0 + 0.02, y0 + 0.05, 0.15);
     let plan = p.plan_pick(&home, &point, 0.0).unwrap();
     assert!(plan.clearance > 0.0);
     assert_executable(&p, &plan.transit, plan.opening, true);
@@ -157,7 +172,7 @@ fn wam_picks_from_the_dishwasher_rack_with_clearance() {
     let kept = p.roadmap_size();
     assert!(kept > 0);
     let again = p
-        .plan_pick(&home, &Point3::new(x0 - 0.08, y0, 0.12), 0.5)
+        .plan_pick(&home, &Point3::new(x0 - 0.08, y0, 0.15), 0.5)
         .unwrap();
     assert!(p.roadmap_size() >= kept);
     assert_executable(&p, &again.transit, again.opening, true);
@@ -218,11 +233,13 @@ fn unreachable_grasps_fail_fast_with_a_reason() {
 fn the_opening_is_as_small_as_the_object_allows() {
     let robot = Arc::new(Robot::load("stair1").unwrap());
     let mut world = scenes::world(&robot, "table", 0.005).unwrap();
-    let point = Point3::new(0.28, 0.0, 0.03);
-    // A 3 cm wide block; the fingers close along the gripper's axis.
+    // A 3 cm wide, 6 cm tall block, grasped 1.5 cm below its top (the palm
+    // sits half a finger above the grasp centre); the fingers close along
+    // the gripper's axis.
+    let point = Point3::new(0.28, 0.0, 0.045);
     world.set_target(Some(Obstacle::cuboid(
         "block",
-        Isometry3::translation(point.x, point.y, point.z),
+        Isometry3::translation(point.x, point.y, 0.03),
         Vector3::new(0.015, 0.015, 0.03),
     )));
     let mut p = Planner::new(robot, world, PlannerOptions::default()).unwrap();
@@ -292,7 +309,7 @@ fn a_new_scene_rebuilds_the_roadmap_and_plans_around_it() {
     let mut p = planner("stair2", "table", PlannerOptions::default());
     let home = p.robot().config().driver.home.clone();
     let (x0, y0) = scenes::work_centre(p.robot());
-    let point = Point3::new(x0 + 0.02, y0 + 0.05, 0.12);
+    let point = Point3::new(x0 + 0.02, y0 + 0.05, 0.15);
     p.plan_pick(&home, &point, 0.0).unwrap();
     assert!(p.roadmap_size() > 0);
     let robot = p.robot().clone();
