@@ -324,3 +324,36 @@ fn hand_boxes_straddle_the_grasp_centre_at_the_opening() {
         assert!((c - g.max_opening / 2.0).abs() < 1e-12, "{name}: {c}");
     }
 }
+
+#[test]
+fn the_wrist_camera_does_not_see_the_hand() {
+    let robot = Robot::load("stair1").unwrap();
+    let home = robot.config().driver.home.clone();
+    let cam = robot.camera("wrist", &home).unwrap();
+    let tool = robot.tool_pose(&home).unwrap();
+    let g = robot.config().gripper.clone();
+    for opening in [g.min_opening, g.max_opening] {
+        for b in robot.hand_boxes(opening) {
+            let he = b.half_extents;
+            for corner in [-1.0, 1.0].iter().flat_map(|&x| {
+                [-1.0, 1.0]
+                    .iter()
+                    .flat_map(move |&y| [-1.0, 1.0].map(move |z| [x, y, z]))
+            }) {
+                let p = tool
+                    * (b.pose
+                        * nalgebra::Point3::new(
+                            corner[0] * he.x,
+                            corner[1] * he.y,
+                            corner[2] * he.z,
+                        ));
+                if let Some(px) = cam.project(&p) {
+                    assert!(
+                        !cam.contains(&px),
+                        "opening {opening}: the hand shows at pixel {px}"
+                    );
+                }
+            }
+        }
+    }
+}
