@@ -598,14 +598,8 @@ impl<'a> Executive<'a> {
             .map_err(|e| fail(pick_result_t::OUTCOME_FAULT, e.to_string()))?;
         let timeout =
             self.cfg.status_timeout + self.cfg.motion_slack + Duration::from_secs_f64(duration);
-        let what_owned = what.to_string();
         self.wait_status(timeout, what, |s| {
-            if s.plan_id == plan_id && s.state == arm_status_t::STATE_FAULT {
-                return Err(fail(
-                    pick_result_t::OUTCOME_FAULT,
-                    format!("{what_owned}: the arm faulted: {}", s.fault_message),
-                ));
-            }
+            fault_in(s, plan_id, what)?;
             Ok(s.plan_id == plan_id && s.state == arm_status_t::STATE_DONE)
         })?;
         let goal = t
@@ -630,14 +624,8 @@ impl<'a> Executive<'a> {
     ) -> Result<arm_status_t, StepFailure> {
         let mut since: Option<i64> = None;
         let timeout = self.cfg.status_timeout + Duration::from_secs_f64(SETTLE_TIME_S);
-        let what_owned = what.to_string();
         self.wait_status(timeout, what, |s| {
-            if s.plan_id == plan_id && s.state == arm_status_t::STATE_FAULT {
-                return Err(fail(
-                    pick_result_t::OUTCOME_FAULT,
-                    format!("{what_owned}: the arm faulted: {}", s.fault_message),
-                ));
-            }
+            fault_in(s, plan_id, what)?;
             let t0 = *since.get_or_insert(s.utime);
             let off = s
                 .positions
@@ -1066,6 +1054,17 @@ fn put_away_configuration(robot: &Robot, p: &Point3<f64>) -> Result<Vec<f64>, Ex
         [p.x, p.y, p.z],
         last.map_or_else(String::new, |e| e.to_string())
     )))
+}
+
+/// The arm's fault while it executes `plan_id`, as the failure of `what`.
+fn fault_in(s: &arm_status_t, plan_id: i64, what: &str) -> Result<(), StepFailure> {
+    if s.plan_id == plan_id && s.state == arm_status_t::STATE_FAULT {
+        return Err(fail(
+            pick_result_t::OUTCOME_FAULT,
+            format!("{what}: the arm faulted: {}", s.fault_message),
+        ));
+    }
+    Ok(())
 }
 
 /// How a trajectory begins when the arm is not where its plan starts.
