@@ -5,8 +5,17 @@
 
 mod common;
 
-/// A table row: (class, scenes, mean cm, median cm, no point).
-type Row = (String, usize, Option<f64>, Option<f64>, usize);
+/// A table row: class, scenes, mean and median error of the best point and
+/// mean error of the nearest of the best K (cm), scenes with no point.
+#[derive(Debug, Clone, PartialEq)]
+struct Row {
+    class: String,
+    scenes: usize,
+    mean: Option<f64>,
+    median: Option<f64>,
+    nearest: Option<f64>,
+    no_point: usize,
+}
 
 fn rows(stdout: &str) -> Vec<Row> {
     stdout
@@ -16,15 +25,16 @@ fn rows(stdout: &str) -> Vec<Row> {
         .take_while(|l| !l.starts_with("no point for"))
         .map(|l| {
             let f: Vec<&str> = l.split_whitespace().collect();
-            assert_eq!(f.len(), 5, "a table row: {l}");
+            assert_eq!(f.len(), 6, "a table row: {l}");
             let num = |s: &str| (s != "-").then(|| s.parse::<f64>().unwrap());
-            (
-                f[0].to_string(),
-                f[1].parse().unwrap(),
-                num(f[2]),
-                num(f[3]),
-                f[4].parse().unwrap(),
-            )
+            Row {
+                class: f[0].to_string(),
+                scenes: f[1].parse().unwrap(),
+                mean: num(f[2]),
+                median: num(f[3]),
+                nearest: num(f[4]),
+                no_point: f[5].parse().unwrap(),
+            }
         })
         .collect()
 }
@@ -48,17 +58,24 @@ fn oracle_candidates_locate_near_the_labels_and_every_scene_is_counted() {
     );
     let table = rows(&stdout);
     let (all, classes) = table.split_last().unwrap();
-    assert_eq!(all.0, "all", "{stdout}");
-    assert_eq!(all.1, 12, "{stdout}");
-    assert_eq!(classes.iter().map(|r| r.1).sum::<usize>(), 12, "{stdout}");
-    assert_eq!(classes.iter().map(|r| r.4).sum::<usize>(), all.4);
+    assert_eq!(all.class, "all", "{stdout}");
+    assert_eq!(all.scenes, 12, "{stdout}");
+    assert_eq!(
+        classes.iter().map(|r| r.scenes).sum::<usize>(),
+        12,
+        "{stdout}"
+    );
+    assert_eq!(
+        classes.iter().map(|r| r.no_point).sum::<usize>(),
+        all.no_point
+    );
     assert!(classes.len() >= 3, "scenes of several classes: {stdout}");
     // With the labels' true projections as candidates only the locator's
     // own error is left, and refining off the grid leaves almost none (the
     // cell centres alone were 1.1 cm off on average, 2.5 cm along narrow
     // ray crossings). The issue's 1.0 cm is for the whole pipeline, with the
     // detector's candidates, and is not reached yet (issue 6).
-    let mean = all.2.expect("points were located");
+    let mean = all.mean.expect("points were located");
     assert!(
         mean < 0.3,
         "locator error {mean} cm on exact candidates:\n{stdout}"
@@ -66,7 +83,7 @@ fn oracle_candidates_locate_near_the_labels_and_every_scene_is_counted() {
     // A perfect detector reports only the labels a view sees: a scene goes
     // without a point only when a view sees none (a mug's handle behind its
     // body), and says so.
-    assert!(all.4 < all.1, "some scenes located: {stdout}");
+    assert!(all.no_point < all.scenes, "some scenes located: {stdout}");
     let unlocated = stdout.lines().filter(|l| l.starts_with("no point for"));
     for l in unlocated {
         assert!(l.contains("without candidates: [scene"), "{l}");
@@ -87,16 +104,41 @@ fn oracle_candidates_locate_near_the_labels_and_every_scene_is_counted() {
     ]);
     let checked = String::from_utf8_lossy(&checked.stdout).to_string();
     let checked_all = rows(&checked).pop().unwrap();
-    assert_eq!(checked_all.1, 12, "{checked}");
-    assert!(checked_all.4 >= all.4, "{checked}");
+    assert_eq!(checked_all.scenes, 12, "{checked}");
+    assert!(checked_all.no_point >= all.no_point, "{checked}");
     let named = checked
         .lines()
         .filter(|l| l.starts_with("no point for") && l.contains("correspondence"))
         .count();
     assert!(
-        checked_all.4 - all.4 <= named,
+        checked_all.no_point - all.no_point <= named,
         "the check's rejections are named: {checked}"
     );
+}
+
+#[test]
+fn the_nearest_of_the_best_k_is_never_further_than_the_best() {
+    let table = |k: &str| {
+        let out = eval_locate(&["--scenes", "6", "--seed", "9", "--top-k", k]);
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(out.status.success(), "{stdout}");
+        rows(&stdout)
+    };
+    let one = table("1");
+    let five = table("5");
+    assert_eq!(one.len(), five.len());
+    for (a, b) in one.iter().zip(&five) {
+        // The best hypothesis is the same whatever K; with K = 1 the
+        // nearest is the best itself.
+        assert_eq!(
+            (&a.class, a.scenes, a.mean, a.median),
+            (&b.class, b.scenes, b.mean, b.median)
+        );
+        assert_eq!(a.nearest, a.mean, "{a:?}");
+        if let (Some(best), Some(nearest)) = (b.mean, b.nearest) {
+            assert!(nearest <= best, "{b:?}");
+        }
+    }
 }
 
 #[test]
@@ -106,7 +148,11 @@ fn one_view_is_no_point_with_the_reason_and_zero_scenes_is_refused() {
     assert!(out.status.success(), "{stdout}");
     let table = rows(&stdout);
     let all = table.last().unwrap();
-    assert_eq!((all.1, all.2, all.4), (2, None, 2), "{stdout}");
+    assert_eq!(
+        (all.scenes, all.mean, all.no_point),
+        (2, None, 2),
+        "{stdout}"
+    );
     assert!(
         stdout.contains("triangulation needs two monocular views"),
         "{stdout}"

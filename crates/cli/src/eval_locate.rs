@@ -36,6 +36,10 @@ pub struct EvalLocateArgs {
     /// (footnote 5's correspondence check, locate's default settings).
     #[arg(long)]
     correspondence: bool,
+    /// Also report the error of the nearest of the best K hypotheses: what
+    /// the executive's retries with the next hypothesis could reach.
+    #[arg(long, default_value_t = 1)]
+    top_k: usize,
 }
 
 /// Distance from `p` to the segment [a, b].
@@ -77,7 +81,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
         .filter(|c| c.is_training())
         .collect();
     let opts = SceneOptions::default();
-    let mut errors: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let mut errors: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
     let mut failures: BTreeMap<String, Vec<String>> = BTreeMap::new();
     for k in 0..args.scenes {
         let seed = synth::image_seed(args.seed, k);
@@ -137,7 +141,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
                 cell: 0.01,
             },
             table_z: Some(opts.table_height),
-            top_k: 1,
+            top_k: args.top_k,
             correspondence: args
                 .correspondence
                 .then(locate::CorrespondenceConfig::default),
@@ -155,51 +159,57 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
         let outcome = locate::Locator::new(cfg).and_then(|mut l| l.locate(&views, images));
         match outcome {
             Ok(found) => {
-                let best = found.hypotheses[0].position;
-                let err = ls
-                    .grasps
+                let error_of = |p: &Point3<f64>| {
+                    ls.grasps
+                        .iter()
+                        .map(|g| to_segment(p, &g.a, &g.b))
+                        .fold(f64::INFINITY, f64::min)
+                };
+                let first = error_of(&found.hypotheses[0].position);
+                let nearest = found
+                    .hypotheses
                     .iter()
-                    .map(|g| to_segment(&best, &g.a, &g.b))
+                    .map(|h| error_of(&h.position))
                     .fold(f64::INFINITY, f64::min);
-                errors.entry(class).or_default().push(err);
+                errors.entry(class).or_default().push((first, nearest));
             }
             Err(e) => failures.entry(class).or_default().push(e.to_string()),
         }
         eprint!("\r{}/{} scenes", k + 1, args.scenes);
     }
     eprintln!();
+    let nearest_title = format!("nearest of {} (cm)", args.top_k);
     println!(
-        "{:<16} {:>7} {:>16} {:>16} {:>9}",
-        "class", "scenes", "mean error (cm)", "median (cm)", "no point"
+        "{:<16} {:>7} {:>16} {:>12} {:>20} {:>9}",
+        "class", "scenes", "mean error (cm)", "median (cm)", nearest_title, "no point"
     );
     let names: std::collections::BTreeSet<&String> = errors.keys().chain(failures.keys()).collect();
-    let (mut all, mut all_failed) = (Vec::new(), 0);
-    for name in names {
-        let mut e = errors.get(name).cloned().unwrap_or_default();
-        let failed = failures.get(name).map_or(0, Vec::len);
-        all_failed += failed;
-        e.sort_by(f64::total_cmp);
-        all.extend(e.iter().copied());
-        let (mean, median) = mean_median(&e);
+    let (mut all, mut all_nearest, mut all_failed) = (Vec::new(), Vec::new(), 0);
+    let row = |name: &str, first: &mut Vec<f64>, nearest: &mut Vec<f64>, failed: usize| {
+        first.sort_by(f64::total_cmp);
+        nearest.sort_by(f64::total_cmp);
+        let (mean, median) = mean_median(first);
+        let (nearest_mean, _) = mean_median(nearest);
         println!(
-            "{:<16} {:>7} {:>16} {:>16} {:>9}",
+            "{:<16} {:>7} {:>16} {:>12} {:>20} {:>9}",
             name,
-            e.len() + failed,
+            first.len() + failed,
             cm(mean),
             cm(median),
+            cm(nearest_mean),
             failed
         );
+    };
+    for name in names {
+        let pairs = errors.get(name).cloned().unwrap_or_default();
+        let failed = failures.get(name).map_or(0, Vec::len);
+        all_failed += failed;
+        let (mut first, mut nearest): (Vec<f64>, Vec<f64>) = pairs.into_iter().unzip();
+        all.extend(first.iter().copied());
+        all_nearest.extend(nearest.iter().copied());
+        row(name, &mut first, &mut nearest, failed);
     }
-    all.sort_by(f64::total_cmp);
-    let (mean, median) = mean_median(&all);
-    println!(
-        "{:<16} {:>7} {:>16} {:>16} {:>9}",
-        "all",
-        all.len() + all_failed,
-        cm(mean),
-        cm(median),
-        all_failed
-    );
+    row("all", &mut all, &mut all_nearest, all_failed);
     for (class, why) in &failures {
         for w in why {
             println!("no point for a {class}: {w}");
