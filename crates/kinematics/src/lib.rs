@@ -6,6 +6,7 @@
 
 pub mod config;
 pub mod ik;
+pub mod motion;
 
 use nalgebra::{Isometry3, Matrix6xX, Point3, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
@@ -291,6 +292,73 @@ impl Robot {
                 }
             })
             .collect())
+    }
+
+    /// The robot's own parts at `q` that show in `cam`'s image, by name:
+    /// each link capsule for which `include_link` holds, and the hand's
+    /// boxes at `hand_opening` when it is given. A part shows when any of
+    /// its sample points (along a capsule's axis, offset by its radius in
+    /// 14 directions; a box's centre, face centres and corners) projects
+    /// into the image; the table hiding part of the arm is not modelled, so
+    /// this errs towards "shows". A detector fires on the arm as readily as
+    /// on an object, so views for grasping should show none of it.
+    pub fn parts_in_view(
+        &self,
+        cam: &camera::PinholeCamera,
+        q: &[f64],
+        include_link: impl Fn(&LinkConfig) -> bool,
+        hand_opening: Option<f64>,
+    ) -> Result<Vec<String>, KinematicsError> {
+        let shows = |p: &Point3<f64>| cam.project(p).is_some_and(|px| cam.contains(&px));
+        let signs = [-1.0f64, 0.0, 1.0];
+        let cube: Vec<Vector3<f64>> = signs
+            .iter()
+            .flat_map(|&x| {
+                signs
+                    .iter()
+                    .flat_map(move |&y| signs.map(|z| Vector3::new(x, y, z)))
+            })
+            .collect();
+        // Centre, the 6 axis directions and the 8 diagonals.
+        let directions: Vec<Vector3<f64>> = cube
+            .iter()
+            .filter(|d| matches!(d.abs().sum() as i32, 0 | 1 | 3))
+            .map(|d| d.try_normalize(1e-12).unwrap_or(*d))
+            .collect();
+        let mut seen = Vec::new();
+        for c in self.link_capsules(q)? {
+            let link = &self.config.links[c.link];
+            if !include_link(link) {
+                continue;
+            }
+            let axis = c.b - c.a;
+            let n = (axis.norm() / (0.5 * c.radius.max(1e-3))).ceil().max(1.0) as usize;
+            let visible = (0..=n).any(|k| {
+                let centre = c.a + axis * (k as f64 / n as f64);
+                directions.iter().any(|d| shows(&(centre + d * c.radius)))
+            });
+            if visible {
+                seen.push(link.name.clone());
+            }
+        }
+        if let Some(opening) = hand_opening {
+            let tool = self.tool_pose(q)?;
+            for (i, b) in self.hand_boxes(opening).into_iter().enumerate() {
+                let he = b.half_extents;
+                let visible = cube.iter().any(|d| {
+                    let local = Point3::new(d.x * he.x, d.y * he.y, d.z * he.z);
+                    shows(&(tool * (b.pose * local)))
+                });
+                if visible {
+                    seen.push(if b.is_finger {
+                        format!("finger {}", i + 1)
+                    } else {
+                        "palm".to_string()
+                    });
+                }
+            }
+        }
+        Ok(seen)
     }
 
     /// The named camera at configuration `q` (q only matters for cameras on

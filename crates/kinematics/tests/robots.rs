@@ -357,3 +357,50 @@ fn the_wrist_camera_does_not_see_the_hand() {
         }
     }
 }
+
+#[test]
+fn the_stereo_camera_sees_none_of_the_arm_at_home_but_its_base() {
+    let robot = Robot::load("stair2").unwrap();
+    let home = robot.config().driver.home.clone();
+    let cam = robot.camera("stereo", &home).unwrap();
+    let max = robot.config().gripper.max_opening;
+    // The base (frame 0) stands in view; the locator's grid leaves it out.
+    let moving = robot
+        .parts_in_view(&cam, &home, |l| l.frame >= 1, Some(max))
+        .unwrap();
+    assert!(
+        moving.is_empty(),
+        "at home the stereo image shows {moving:?}"
+    );
+    // From the mast's earlier place behind and beside the arm, the upper arm
+    // and the hand filled the image's corner (and the best grasp point of
+    // every other pick was on them).
+    let behind = camera::PinholeCamera::look_at(
+        *cam.intrinsics(),
+        nalgebra::Point3::new(-0.1, 0.3, 1.0),
+        nalgebra::Point3::new(0.55, 0.0, 0.0),
+        nalgebra::Vector3::z(),
+    )
+    .unwrap();
+    let seen = robot
+        .parts_in_view(&behind, &home, |l| l.frame >= 1, Some(max))
+        .unwrap();
+    assert!(
+        seen.iter().any(|p| p == "palm") && seen.iter().any(|p| p == "upper_arm"),
+        "{seen:?}"
+    );
+    // A camera looking at the hand from in front of it sees the hand.
+    let tool = robot.tool_pose(&home).unwrap();
+    let at = nalgebra::Point3::from(tool.translation.vector);
+    let facing = camera::PinholeCamera::look_at(
+        *cam.intrinsics(),
+        at + nalgebra::Vector3::new(0.3, 0.0, 0.05),
+        at,
+        nalgebra::Vector3::z(),
+    )
+    .unwrap();
+    let seen = robot
+        .parts_in_view(&facing, &home, |_| false, Some(max))
+        .unwrap();
+    assert!(seen.iter().any(|p| p.starts_with("finger")), "{seen:?}");
+}
