@@ -149,41 +149,7 @@ impl Trajectory {
     /// Position and velocity of every joint at `time` from the start
     /// (held at the last point afterwards).
     pub fn sample(&self, time: f64) -> (Vec<f64>, Vec<f64>) {
-        let n = self.times.len();
-        if n == 0 {
-            return (Vec::new(), Vec::new());
-        }
-        if time >= self.times[n - 1] || n == 1 {
-            let last = &self.positions[n - 1];
-            return (last.clone(), vec![0.0; last.len()]);
-        }
-        let time = time.max(0.0);
-        let k = self.times.partition_point(|&t| t <= time).clamp(1, n - 1) - 1;
-        let (t0, t1) = (self.times[k], self.times[k + 1]);
-        let h = t1 - t0;
-        let s = (time - t0) / h;
-        let (s2, s3) = (s * s, s * s * s);
-        let (h00, h10, h01, h11) = (
-            2.0 * s3 - 3.0 * s2 + 1.0,
-            s3 - 2.0 * s2 + s,
-            -2.0 * s3 + 3.0 * s2,
-            s3 - s2,
-        );
-        let (d00, d10, d01, d11) = (
-            (6.0 * s2 - 6.0 * s) / h,
-            3.0 * s2 - 4.0 * s + 1.0,
-            (-6.0 * s2 + 6.0 * s) / h,
-            3.0 * s2 - 2.0 * s,
-        );
-        let (p0, p1) = (&self.positions[k], &self.positions[k + 1]);
-        let (v0, v1) = (&self.velocities[k], &self.velocities[k + 1]);
-        let pos = (0..p0.len())
-            .map(|i| h00 * p0[i] + h10 * h * v0[i] + h01 * p1[i] + h11 * h * v1[i])
-            .collect();
-        let vel = (0..p0.len())
-            .map(|i| d00 * p0[i] + d10 * v0[i] + d01 * p1[i] + d11 * v1[i])
-            .collect();
-        (pos, vel)
+        kinematics::motion::hermite_sample(&self.times, &self.positions, &self.velocities, time)
     }
 }
 

@@ -146,6 +146,10 @@ pub struct DemoArgs {
     /// least 2, default the executive's).
     #[arg(long)]
     views: Option<usize>,
+    /// Hypotheses the executive tries after a failed grasp (default the
+    /// executive's).
+    #[arg(long)]
+    retries: Option<usize>,
     /// Seed of the first trial's scene (trial k uses seed + k).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -209,6 +213,10 @@ impl DemoArgs {
         }
         if let Some(n) = self.views {
             v.push("--views".into());
+            v.push(n.to_string());
+        }
+        if let Some(n) = self.retries {
+            v.push("--retries".into());
             v.push(n.to_string());
         }
         v
@@ -708,6 +716,9 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     if let Some(v) = args.views {
         executive.extend(["--views".into(), v.to_string()]);
     }
+    if let Some(r) = args.retries {
+        executive.extend(["--retries".into(), r.to_string()]);
+    }
     // A rack holds several items: Sec. 6.3 takes the most accessible, sets
     // it down on the table to the rack's right, and unloads the next.
     let unloading = args.scene == "dishwasher";
@@ -1111,6 +1122,8 @@ mod tests {
             "--class-specific",
             "--views",
             "3",
+            "--retries",
+            "4",
         ]
         .iter()
         .map(|s| s.to_string())

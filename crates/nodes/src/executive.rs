@@ -326,39 +326,33 @@ pub fn wrist_viewpoints(
 /// image at `q`. The detector has never seen a robot and fires on its
 /// rounded grey links as readily as on an object; a view over the arm's own
 /// base then puts the best 3-D point in the air between the two.
-/// Conservative: each capsule is sampled along its axis every half radius,
-/// at its centre line and at 14 points on the sphere around each sample.
+/// Conservative, as [`Robot::parts_in_view`] is.
 fn sees_own_arm(robot: &Robot, cam: &camera::PinholeCamera, q: &[f64]) -> bool {
-    let Ok(capsules) = robot.link_capsules(q) else {
-        return true;
-    };
-    let links = &robot.config().links;
     // Links on the hand's frame move with the camera, behind or beside it.
     let hand_frame = robot.dof();
-    let directions: Vec<Vector3<f64>> = [-1.0f64, 0.0, 1.0]
-        .iter()
-        .flat_map(|&x| [-1.0f64, 0.0, 1.0].map(move |y| (x, y)))
-        .flat_map(|(x, y)| [-1.0f64, 0.0, 1.0].map(move |z| Vector3::new(x, y, z)))
-        .filter(|d| {
-            let n = d.abs().sum();
-            n == 0.0 || n == 1.0 || n == 3.0
-        })
-        .map(|d| d.try_normalize(1e-12).unwrap_or(d))
-        .collect();
-    capsules
-        .iter()
-        .filter(|c| links[c.link].frame < hand_frame)
-        .any(|c| {
-            let axis = c.b - c.a;
-            let n = (axis.norm() / (0.5 * c.radius.max(1e-3))).ceil().max(1.0) as usize;
-            (0..=n).any(|k| {
-                let centre = c.a + axis * (k as f64 / n as f64);
-                directions.iter().any(|d| {
-                    cam.project(&(centre + d * c.radius))
-                        .is_some_and(|px| cam.contains(&px))
-                })
-            })
-        })
+    robot
+        .parts_in_view(cam, q, |l| l.frame < hand_frame, None)
+        .map_or(true, |parts| !parts.is_empty())
+}
+
+/// A fixed camera's images are taken with the arm at home: say so if the
+/// arm shows in them there (beyond its base, which the locator's grid
+/// leaves out), since the detector will fire on it.
+fn warn_if_home_in_view(robot: &Robot, camera: &str) {
+    let home = &robot.config().driver.home;
+    let max = robot.config().gripper.max_opening;
+    let shown = robot
+        .camera(camera, home)
+        .and_then(|cam| robot.parts_in_view(&cam, home, |l| l.frame >= 1, Some(max)));
+    match shown {
+        Ok(parts) if parts.is_empty() => {}
+        Ok(parts) => tracing::warn!(
+            "executive: at home the arm shows in camera {camera}'s images ({}); \
+             the detector may take it for a grasp: move the camera or the home pose",
+            parts.join(", ")
+        ),
+        Err(e) => tracing::warn!("executive: cannot tell what camera {camera} sees at home: {e}"),
+    }
 }
 
 /// The live connection to the bus for one robot.
@@ -409,7 +403,10 @@ impl<'a> Executive<'a> {
             .clone();
         let viewpoints = match cam_cfg.parent {
             kinematics::CameraParent::Tool => wrist_viewpoints(&robot, &cfg, &camera)?,
-            kinematics::CameraParent::Base => Vec::new(),
+            kinematics::CameraParent::Base => {
+                warn_if_home_in_view(&robot, &camera);
+                Vec::new()
+            }
         };
         let obstacles = match &cfg.choice {
             GraspChoice::BestScore => None,
@@ -526,6 +523,7 @@ impl<'a> Executive<'a> {
         mut t: joint_trajectory_t,
         what: &str,
         start: PlanStart,
+        guard: Guard,
     ) -> Result<arm_status_t, StepFailure> {
         // A plan starts where the arm was when it was made; grasping moves
         // the arm a little (the fingers push on the object). Rather than
@@ -598,16 +596,67 @@ impl<'a> Executive<'a> {
             .map_err(|e| fail(pick_result_t::OUTCOME_FAULT, e.to_string()))?;
         let timeout =
             self.cfg.status_timeout + self.cfg.motion_slack + Duration::from_secs_f64(duration);
-        self.wait_status(timeout, what, |s| {
+        let mut contact = ContactWatch::new(&t);
+        let ended = self.wait_status(timeout, what, |s| {
             fault_in(s, plan_id, what)?;
-            Ok(s.plan_id == plan_id && s.state == arm_status_t::STATE_DONE)
+            if s.plan_id != plan_id {
+                return Ok(false);
+            }
+            Ok(s.state == arm_status_t::STATE_DONE
+                || (guard == Guard::StopOnContact && contact.blocked(s)))
         })?;
+        if ended.state != arm_status_t::STATE_DONE {
+            return self.stop_on_contact(t, &ended, contact.worst, what);
+        }
+        if guard == Guard::StopOnContact {
+            tracing::debug!(
+                "executive: {what}: free, at most {:.3} rad behind the command",
+                contact.worst
+            );
+        }
         let goal = t
             .points
             .last()
             .map(|p| p.positions.clone())
             .unwrap_or_default();
         self.settle(plan_id, &goal, what)
+    }
+
+    /// A guarded move met something: the arm is held where it is, before
+    /// the driver's following-error limit faults it, and the move counts as
+    /// done there (the hand closes on whatever stopped it).
+    fn stop_on_contact(
+        &mut self,
+        mut t: joint_trajectory_t,
+        at: &arm_status_t,
+        lag: f64,
+        what: &str,
+    ) -> Result<arm_status_t, StepFailure> {
+        tracing::info!(
+            "executive: {what}: contact, a joint is {lag:.3} rad behind its command; stopping there"
+        );
+        let hold = |time_from_start: f64| lcmtypes::stair::trajectory_point_t {
+            time_from_start,
+            num_joints: at.positions.len() as i32,
+            positions: at.positions.clone(),
+            velocities: vec![0.0; at.positions.len()],
+        };
+        t.points = vec![hold(0.0), hold(HOLD_DURATION_S)];
+        t.num_points = 2;
+        let plan_id = self.next_plan_id;
+        self.next_plan_id += 1;
+        t.plan_id = plan_id;
+        t.utime = now_utime();
+        self.lcm
+            .publish(&self.robot.config().channels.joint_trajectory, &t)
+            .map_err(|e| fail(pick_result_t::OUTCOME_FAULT, e.to_string()))?;
+        let timeout = self.cfg.status_timeout
+            + self.cfg.motion_slack
+            + Duration::from_secs_f64(HOLD_DURATION_S);
+        self.wait_status(timeout, what, |s| {
+            fault_in(s, plan_id, what)?;
+            Ok(s.plan_id == plan_id && s.state == arm_status_t::STATE_DONE)
+        })
     }
 
     /// Waits after a trajectory's time is up until the arm has caught up
@@ -651,7 +700,7 @@ impl<'a> Executive<'a> {
                 )
             })?;
         let msg = traj.to_lcm(self.robot.name(), 0, 0);
-        self.publish_trajectory(msg, what, PlanStart::LeadIn)
+        self.publish_trajectory(msg, what, PlanStart::LeadIn, Guard::Off)
     }
 
     fn gripper(&mut self, opening: f64, what: &str) -> Result<arm_status_t, StepFailure> {
@@ -811,31 +860,38 @@ impl<'a> Executive<'a> {
             plan.transit.clone(),
             "moving to the pre-grasp pose",
             PlanStart::LeadIn,
+            Guard::Off,
         )?;
         self.publish_trajectory(
             plan.approach.clone(),
             "approaching the grasp",
             PlanStart::LeadIn,
+            Guard::StopOnContact,
         )?;
         let closed = self.gripper(0.0, "closing the hand")?;
-        // The hand is where the approach stopped, on or against the object:
-        // lift from there rather than first returning to the planned grasp.
-        self.publish_trajectory(plan.lift.clone(), "lifting", PlanStart::Shifted)?;
-        let held = self.wait_robot_time(self.cfg.hold_seconds, "holding")?;
-        let min = self.robot.config().gripper.min_opening;
         // Something between the fingers keeps them apart; an empty hand
         // closes fully (the paper's check from the gripper opening).
-        let holding = held.gripper_opening > min + 2e-3;
-        if !holding {
-            let what = if closed.gripper_opening > min + 2e-3 {
-                "slipped out while lifting"
-            } else {
-                "was not caught"
-            };
+        let min = self.robot.config().gripper.min_opening;
+        let holds = |s: &arm_status_t| s.gripper_opening > min + HOLDING_MARGIN;
+        // The hand is where the approach stopped, on or against the object:
+        // lift from there rather than first returning to the planned grasp.
+        // An empty hand lifts too, to get clear before the next attempt.
+        self.publish_trajectory(plan.lift.clone(), "lifting", PlanStart::Shifted, Guard::Off)?;
+        if !holds(&closed) {
             return Err(fail(
                 pick_result_t::OUTCOME_SLIPPED,
                 format!(
-                    "the object {what}: the hand closed to {:.1} mm",
+                    "the object was not caught: the hand closed to {:.1} mm",
+                    closed.gripper_opening * 1e3
+                ),
+            ));
+        }
+        let held = self.wait_robot_time(self.cfg.hold_seconds, "holding")?;
+        if !holds(&held) {
+            return Err(fail(
+                pick_result_t::OUTCOME_SLIPPED,
+                format!(
+                    "the object slipped out while held: the hand closed to {:.1} mm",
                     held.gripper_opening * 1e3
                 ),
             ));
@@ -1078,6 +1134,85 @@ enum PlanStart {
     Shifted,
 }
 
+/// Whether a motion stops when the arm meets something.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Guard {
+    /// Run to the end (a fault if blocked for long: the driver's limit).
+    Off,
+    /// Stop where a joint falls [`CONTACT_LAG_RAD`] behind its command for
+    /// [`CONTACT_TIME_S`]: the approach, where the hand meeting the object
+    /// early is expected, not an error.
+    StopOnContact,
+}
+
+/// Lag behind the command that means the arm is blocked, radians: above
+/// what a free approach lags (in 20 simulated demo picks mostly under
+/// 0.02 rad, at most 0.067), well below the drivers' following-error fault
+/// (0.25 rad).
+const CONTACT_LAG_RAD: f64 = 0.08;
+/// Robot time the lag must last, seconds (two or three status messages).
+const CONTACT_TIME_S: f64 = 0.04;
+/// Length of the trajectory that holds the arm where contact stopped it.
+const HOLD_DURATION_S: f64 = 0.2;
+
+/// Where a trajectory commands the arm to be at each status message, and
+/// whether the arm has fallen behind it for [`CONTACT_TIME_S`].
+struct ContactWatch {
+    times: Vec<f64>,
+    positions: Vec<Vec<f64>>,
+    velocities: Vec<Vec<f64>>,
+    started: Option<i64>,
+    lagging_since: Option<i64>,
+    /// The largest lag seen, radians.
+    worst: f64,
+}
+
+impl ContactWatch {
+    fn new(t: &joint_trajectory_t) -> Self {
+        Self {
+            times: t.points.iter().map(|p| p.time_from_start).collect(),
+            positions: t.points.iter().map(|p| p.positions.clone()).collect(),
+            velocities: t.points.iter().map(|p| p.velocities.clone()).collect(),
+            started: None,
+            lagging_since: None,
+            worst: 0.0,
+        }
+    }
+
+    /// Takes a status of this trajectory; true once the arm is blocked.
+    fn blocked(&mut self, s: &arm_status_t) -> bool {
+        if s.state != arm_status_t::STATE_MOVING {
+            return false;
+        }
+        // The first status of the motion marks its start (within one status
+        // period, which at approach speeds is far below the threshold).
+        let t0 = *self.started.get_or_insert(s.utime);
+        let (commanded, _) = kinematics::motion::hermite_sample(
+            &self.times,
+            &self.positions,
+            &self.velocities,
+            (s.utime - t0) as f64 * 1e-6,
+        );
+        let lag = s
+            .positions
+            .iter()
+            .zip(&commanded)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        self.worst = self.worst.max(lag);
+        if lag <= CONTACT_LAG_RAD {
+            self.lagging_since = None;
+            return false;
+        }
+        let since = *self.lagging_since.get_or_insert(s.utime);
+        (s.utime - since) as f64 * 1e-6 >= CONTACT_TIME_S
+    }
+}
+
+/// Gripper opening beyond the fully closed one that means something is
+/// between the fingers, metres.
+const HOLDING_MARGIN: f64 = 2e-3;
+
 /// Joint tolerance within which the arm counts as arrived.
 const SETTLE_TOLERANCE_RAD: f64 = 0.01;
 /// Robot time the arm gets to arrive after a trajectory's end.
@@ -1267,6 +1402,64 @@ fn now_utime() -> i64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Runs a slow approach-like move (0.3 rad on every joint in 2 s) on a
+    /// simulated STAIR 1 with `seized` joint frozen, feeding each 20 ms
+    /// status to a [`ContactWatch`]; returns the robot time at which the
+    /// watch saw the arm blocked (if it did), the arm's state then, and the
+    /// largest lag seen.
+    fn watch_a_move(seized: Option<usize>) -> (Option<f64>, i8, f64) {
+        let robot = Robot::load("stair1").unwrap();
+        let mut arm = sim::Sim::new(
+            robot.clone(),
+            sim::SimOptions::new(
+                sim::SceneKind::Table,
+                sim::ObjectSpec::Class(objects::ObjectClass::Eraser),
+                3,
+            ),
+        )
+        .unwrap();
+        let from = arm.joint_positions();
+        let to: Vec<f64> = from.iter().map(|q| q - 0.3).collect();
+        let t = sim::trajectory::straight_line(&robot, 7, 0, &from, &to, 2.0, 41);
+        if let Some(j) = seized {
+            arm.freeze_joint(j).unwrap();
+        }
+        arm.command_trajectory(&t).unwrap();
+        let mut watch = ContactWatch::new(&t);
+        let start = arm.time();
+        while arm.time() - start < 2.5 {
+            arm.run_for(0.02);
+            let s = arm.status();
+            if watch.blocked(&s) {
+                return (Some(arm.time() - start), s.state, watch.worst);
+            }
+        }
+        (None, arm.state(), watch.worst)
+    }
+
+    #[test]
+    fn a_free_approach_runs_to_its_end_and_a_blocked_one_stops_before_the_fault() {
+        let (stopped, state, worst) = watch_a_move(None);
+        eprintln!("free: largest lag {worst:.4} rad");
+        assert_eq!(stopped, None, "a free move is never taken for contact");
+        assert_eq!(state, arm_status_t::STATE_DONE);
+        assert!(
+            worst < CONTACT_LAG_RAD / 2.0,
+            "a free move lags {worst:.3} rad, too close to the contact threshold"
+        );
+        // The shoulder seized, as if the hand had met the object: the watch
+        // says so while the arm is still moving, before the simulated
+        // driver's following-error fault would stop it.
+        let (stopped, state, worst) = watch_a_move(Some(1));
+        let at = stopped.expect("a blocked arm is noticed");
+        eprintln!("seized shoulder: stopped at {at:.2} s, lag {worst:.3} rad");
+        assert_eq!(state, arm_status_t::STATE_MOVING, "noticed at {at:.2} s");
+        assert!(
+            worst > CONTACT_LAG_RAD && worst < sim::sim::FOLLOWING_ERROR,
+            "{worst}"
+        );
+    }
 
     #[test]
     fn the_put_away_pose_holds_the_grasp_centre_there_or_is_refused() {
