@@ -156,9 +156,13 @@ fn joint_limits(robot: &Robot) -> Vec<JointLimits> {
         .collect()
 }
 
+/// Wall time the first query's roadmap may take to grow its milestones.
+const ROADMAP_GROWTH_LIMIT: Duration = Duration::from_secs(60);
+
 /// Gap left between the lowest fingertip and the table top (beyond the
-/// collision world's margin) when a grasp is raised off it, metres.
-pub const TABLE_CLEARANCE: f64 = 0.003;
+/// collision world's margin around the fingers) when a grasp is raised off
+/// it, metres.
+pub const TABLE_CLEARANCE: f64 = 0.002;
 
 /// `pose` moved straight up, if need be, until its lowest fingertip is
 /// `clearance` above the table top. The fingertips reach half a finger
@@ -532,7 +536,22 @@ impl Planner {
                 ..PrmOptions::default()
             };
             let mut prm = Prm::new(&bounds, validity, &opts)?;
-            prm.grow(self.options.roadmap_milestones, self.options.time_limit)?;
+            // Growth is bounded by count, so the same seed gives the same
+            // roadmap; the query's time limit cut it short on a loaded
+            // machine (a different roadmap, a different plan), so growth
+            // gets a limit of its own that only a stuck validity check hits.
+            let wanted = self.options.roadmap_milestones;
+            let added = prm.grow(wanted, self.options.time_limit.max(ROADMAP_GROWTH_LIMIT))?;
+            if added < wanted as usize {
+                tracing::warn!(
+                    "planner: the roadmap got {added} of {wanted} milestones in {:.0} s; \
+                     plans from it may differ from run to run",
+                    self.options
+                        .time_limit
+                        .max(ROADMAP_GROWTH_LIMIT)
+                        .as_secs_f64()
+                );
+            }
             self.prm = Some(prm);
             self.prm_opening = opening;
         }
@@ -600,7 +619,7 @@ impl Planner {
         );
         let mut rejected: Vec<(GraspPose, String)> = Vec::new();
         let mut last_error: Option<PlanError> = None;
-        let clearance = self.world.margin() + TABLE_CLEARANCE;
+        let clearance = self.world.finger_margin() + TABLE_CLEARANCE;
         for pose in poses {
             let pose = clear_of_table(&self.robot, pose, clearance);
             let (q_grasp, opening, clearance) = match self.grasp_configuration(&pose.target, start)

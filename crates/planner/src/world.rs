@@ -107,6 +107,9 @@ impl PartShape {
     }
 }
 
+/// Largest margin kept around the fingers, metres.
+pub const FINGER_MARGIN: f64 = 0.001;
+
 /// Obstacles, the target, and the safety margin kept around the robot.
 #[derive(Debug, Clone, Default)]
 pub struct CollisionWorld {
@@ -168,6 +171,15 @@ impl CollisionWorld {
         self.margin
     }
 
+    /// The margin kept around the fingers: at most [`FINGER_MARGIN`]. The
+    /// fingertips must get close to the table to close on a flat object (a
+    /// phone, a pencil lying down), the approach stops if they touch it
+    /// (the executive's guarded move), and the links and palm keep the full
+    /// margin.
+    pub fn finger_margin(&self) -> f64 {
+        self.margin.min(FINGER_MARGIN)
+    }
+
     /// Distance from `p` to the nearest obstacle that `counts`, metres (0
     /// inside one; infinite when none counts). The target is not an
     /// obstacle here.
@@ -221,9 +233,12 @@ impl CollisionWorld {
         }
         let tool = frames[robot.dof()] * robot.tool_offset();
         for (i, b) in robot.hand_boxes(opening).into_iter().enumerate() {
-            let cuboid = Cuboid::new(convert::vector(
-                &(b.half_extents + Vector3::repeat(self.margin)),
-            ));
+            let margin = if b.is_finger {
+                self.finger_margin()
+            } else {
+                self.margin
+            };
+            let cuboid = Cuboid::new(convert::vector(&(b.half_extents + Vector3::repeat(margin))));
             let pose = convert::pose(&(tool * b.pose));
             let aabb = cuboid.compute_aabb(&pose);
             parts.push(PlacedPart {

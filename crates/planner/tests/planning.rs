@@ -110,17 +110,17 @@ fn fingers_may_touch_the_target_but_the_palm_may_not() {
 fn katana_picks_an_object_near_its_base_from_above() {
     let mut p = planner("stair1", "table", PlannerOptions::default());
     let home = p.robot().config().driver.home.clone();
-    let point = Point3::new(0.28, 0.05, 0.03);
+    let point = Point3::new(0.28, 0.05, 0.02);
     let plan = p.plan_pick(&home, &point, 0.4).unwrap();
     assert_eq!(plan.grasp.kind, ApproachKind::Downward);
     let tool = p.robot().tool_pose(&plan.q_grasp).unwrap();
-    // Straight above the point: 3 cm up, the fingertips (half a finger
+    // Straight above the point: 2 cm up, the fingertips (half a finger
     // below the grasp centre) would come within the collision margin of the
     // table, so the hand is raised until they clear it, and no further.
     let g = &p.robot().config().gripper;
     let tips = tool.translation.z - g.finger_length / 2.0;
     let table = p.robot().config().table.top_z;
-    let clear = p.world().margin() + planner::TABLE_CLEARANCE;
+    let clear = p.world().finger_margin() + planner::TABLE_CLEARANCE;
     assert!((tool.translation.vector.xy() - point.coords.xy()).norm() < 1e-3);
     assert!(
         point.z - g.finger_length / 2.0 < table + clear,
@@ -172,8 +172,10 @@ fn wam_picks_from_the_dishwasher_rack_with_clearance() {
     let kept = p.roadmap_size();
     assert!(kept > 0);
     let again = p
-        .plan_pick(&home, &Point3::new(x0 - 0.08, y0, 0.15), 0.5)
+        .plan_pick(&home, &Point3::new(x0 + 0.02, y0 - 0.05, 0.15), 0.5)
         .unwrap();
+    // The roadmap is per hand opening (unless the opening is planned).
+    assert_eq!(again.opening, plan.opening);
     assert!(p.roadmap_size() >= kept);
     assert_executable(&p, &again.transit, again.opening, true);
 }
