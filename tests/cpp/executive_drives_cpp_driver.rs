@@ -956,8 +956,9 @@ fn pick_with_the_cpp_driver(driver: &Path) {
             .any(|(i, s)| i > close_at && i < lift_sent && s.gripper_opening < 1e-9),
         "the fingers closed fully before the lift"
     );
-    // Held for the hold time (1 s) after the lift: the hand is let go of
-    // only then (both clocks are this host's wall clock).
+    // The fingers closed on nothing, which the executive knows at once: it
+    // lifts clear and lets go right after the lift, without waiting out
+    // the 1 s hold (both clocks are this host's wall clock).
     let lift_done_utime = bus
         .statuses()
         .find(|(i, _)| *i == lift_done)
@@ -969,8 +970,8 @@ fn pick_with_the_cpp_driver(driver: &Path) {
         .unwrap_or_else(|| panic!("the hand was not opened again after the lift: {grippers:?}"));
     let held_us = release.utime - lift_done_utime;
     assert!(
-        held_us >= 1_000_000,
-        "the hand was opened {held_us} us after the lift, before the 1 s hold"
+        (0..1_000_000).contains(&held_us),
+        "the empty hand was opened {held_us} us after the lift, expected at once (no 1 s hold)"
     );
     // Then back home for the next pick, before the result.
     let result_at = bus
