@@ -703,6 +703,31 @@ impl<'a> Executive<'a> {
         self.publish_trajectory(msg, what, PlanStart::LeadIn, Guard::Off)
     }
 
+    /// Home by the straight joint-space way, if that keeps the arm and hand
+    /// clear of the scene's known obstacles (the table, and the scene given
+    /// for the grasp choice); else the arm stays where it is and the error
+    /// says what is in the way. A held object is not modelled.
+    fn go_home(&mut self, what: &str) -> Result<arm_status_t, StepFailure> {
+        let status = self.refresh_status(self.cfg.status_timeout)?.clone();
+        let home = self.robot.config().driver.home.clone();
+        if let Some((t, contact)) = blocked_way(
+            &self.robot,
+            &self.put_away_world,
+            &status.positions,
+            &home,
+            status.gripper_opening,
+        ) {
+            return Err(fail(
+                pick_result_t::OUTCOME_PLANNING_FAILED,
+                format!(
+                    "{what}: not moving, the straight way home touches {contact} {:.0} % of the way",
+                    100.0 * t
+                ),
+            ));
+        }
+        self.move_to(&home, what)
+    }
+
     fn gripper(&mut self, opening: f64, what: &str) -> Result<arm_status_t, StepFailure> {
         let cmd = gripper_command_t {
             utime: now_utime(),
@@ -940,8 +965,7 @@ impl<'a> Executive<'a> {
         if faulted {
             tracing::warn!("executive: the arm is faulted; leaving it where it is");
         } else {
-            let home = self.robot.config().driver.home.clone();
-            if let Err(f) = self.move_to(&home, "returning home") {
+            if let Err(f) = self.go_home("returning home") {
                 tracing::warn!("executive: {}", f.message);
             }
         }
@@ -1036,11 +1060,10 @@ impl<'a> Executive<'a> {
             if remaining.is_empty() {
                 break;
             }
-            let home = self.robot.config().driver.home.clone();
             let start = if attempt == 0 && self.viewpoints.is_empty() {
                 status.clone()
             } else {
-                self.move_to(&home, "returning home before planning")?
+                self.go_home("returning home before planning")?
             };
             // The grasp tried, reported even if it cannot be planned.
             *grasp = remaining[0].clone();
@@ -1268,6 +1291,48 @@ fn first_contact(
     })
 }
 
+/// Where the straight joint-space way from `a` to `b` first runs into
+/// something, as [`first_contact`], except that a contact the arm starts in
+/// (fingers resting on the table after a guarded stop) is not one: moving
+/// off it is the point. Only contacts after the first free step count.
+fn blocked_way(
+    robot: &Robot,
+    world: &planner::CollisionWorld,
+    a: &[f64],
+    b: &[f64],
+    opening: f64,
+) -> Option<(f64, String)> {
+    let Some(t_free) = first_free(robot, world, a, b, opening) else {
+        // Never free: the whole way touches what the arm starts against.
+        return first_contact(robot, world, a, b, opening);
+    };
+    let mid: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t_free * (y - x)).collect();
+    first_contact(robot, world, &mid, b, opening)
+        .map(|(t, what)| (t_free + t * (1.0 - t_free), what))
+}
+
+/// The first step of the straight way from `a` to `b` that is free of
+/// `world`, as a fraction of the way.
+fn first_free(
+    robot: &Robot,
+    world: &planner::CollisionWorld,
+    a: &[f64],
+    b: &[f64],
+    opening: f64,
+) -> Option<f64> {
+    let widest = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (y - x).abs())
+        .fold(0.0, f64::max);
+    let steps = (widest / ROUTE_CHECK_STEP_RAD).ceil().max(1.0) as usize;
+    (0..=steps).find_map(|k| {
+        let t = k as f64 / steps as f64;
+        let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect();
+        world.is_free(robot, &q, opening).then_some(t)
+    })
+}
+
 /// Waypoints from `from` to the put-away configuration `to` that keep the
 /// arm and hand (open by `opening`) clear of `world`: straight there, or by
 /// way of `via` (home). The held object itself is not modelled. The error
@@ -1481,6 +1546,45 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(nan.contains("expected finite"), "{nan}");
+    }
+
+    #[test]
+    fn the_way_home_is_blocked_by_an_obstacle_on_it_but_not_by_a_contact_it_leaves() {
+        for name in ["stair1", "stair2"] {
+            let robot = Robot::load(name).unwrap();
+            let [x0, y0] = robot.work_xy();
+            let top = robot.config().table.top_z;
+            // Low and to the side of the work point, well away from home.
+            let from =
+                put_away_configuration(&robot, &Point3::new(x0, y0 + 0.15, top + 0.1)).unwrap();
+            let home = robot.config().driver.home.clone();
+            let opening = 0.02;
+            let table = planner::CollisionWorld::with_table(&robot, 0.0);
+            assert_eq!(blocked_way(&robot, &table, &from, &home, opening), None);
+            // A block where the hand passes half way home.
+            let mid: Vec<f64> = from.iter().zip(&home).map(|(a, b)| (a + b) / 2.0).collect();
+            let mut walled = table.clone();
+            let at = robot.tool_pose(&mid).unwrap().translation.vector;
+            walled.add(planner::Obstacle::cuboid(
+                "block",
+                nalgebra::Isometry3::translation(at.x, at.y, at.z),
+                Vector3::repeat(0.03),
+            ));
+            let (t, what) = blocked_way(&robot, &walled, &from, &home, opening)
+                .unwrap_or_else(|| panic!("{name}: the block is on the way home"));
+            assert!(
+                what.contains("block") && t > 0.0 && t < 1.0,
+                "{name}: {what} at {t}"
+            );
+            // Starting against the block (a guarded stop on it) and moving
+            // off: only what comes after the first free step counts.
+            assert_eq!(
+                blocked_way(&robot, &walled, &mid, &home, opening),
+                None,
+                "{name}"
+            );
+            assert!(first_contact(&robot, &walled, &mid, &home, opening).is_some());
+        }
     }
 
     #[test]
