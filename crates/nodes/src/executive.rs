@@ -635,11 +635,19 @@ impl<'a> Executive<'a> {
         tracing::info!(
             "executive: {what}: contact, a joint is {lag:.3} rad behind its command; stopping there"
         );
+        // Pressed against a limit, a joint may read a hair beyond it, and a
+        // driver refuses a point outside the limits.
+        let positions: Vec<f64> = at
+            .positions
+            .iter()
+            .zip(&self.robot.config().joints)
+            .map(|(q, j)| q.clamp(j.lower, j.upper))
+            .collect();
         let hold = |time_from_start: f64| lcmtypes::stair::trajectory_point_t {
             time_from_start,
-            num_joints: at.positions.len() as i32,
-            positions: at.positions.clone(),
-            velocities: vec![0.0; at.positions.len()],
+            num_joints: positions.len() as i32,
+            positions: positions.clone(),
+            velocities: vec![0.0; positions.len()],
         };
         t.points = vec![hold(0.0), hold(HOLD_DURATION_S)];
         t.num_points = 2;
@@ -924,6 +932,25 @@ impl<'a> Executive<'a> {
         Ok(held.gripper_opening)
     }
 
+    /// Drops every message that arrived before this pick: images, status,
+    /// hypotheses and plans from before the request describe another moment.
+    /// A simulator restarted between picks (the demo's trials) even runs
+    /// another clock, ahead of the wall clock, so its last images would
+    /// pass for ones taken after the arm reached the next pick's viewpoint.
+    fn forget_queued(&mut self) {
+        let mut handled = 0;
+        while handled < FORGET_MAX_MESSAGES
+            && matches!(self.lcm.handle_timeout(Duration::ZERO), Ok(true))
+        {
+            handled += 1;
+        }
+        while self.images.try_recv().is_some() {}
+        while self.status.try_recv().is_some() {}
+        while self.hypotheses.try_recv().is_some() {}
+        while self.plans.try_recv().is_some() {}
+        self.last_status = None;
+    }
+
     /// Serves one pick request; never fails, the result says what happened.
     pub fn serve(&mut self, request: &pick_request_t) -> pick_result_t {
         let started = Instant::now();
@@ -935,6 +962,7 @@ impl<'a> Executive<'a> {
             grasp: empty_hypothesis(),
             duration: 0.0,
         };
+        self.forget_queued();
         let outcome = self.pick(request, &mut result.grasp);
         match outcome {
             Ok(opening) => {
@@ -1231,6 +1259,10 @@ impl ContactWatch {
         (s.utime - since) as f64 * 1e-6 >= CONTACT_TIME_S
     }
 }
+
+/// Messages handled at most when forgetting what is queued (at 50 Hz
+/// status and a few cameras, far more than pile up between picks).
+const FORGET_MAX_MESSAGES: usize = 10_000;
 
 /// Gripper opening beyond the fully closed one that means something is
 /// between the fingers, metres.
