@@ -1693,6 +1693,56 @@ mod tests {
     }
 
     #[test]
+    fn a_pick_forgets_the_images_and_status_queued_before_it() {
+        let lcm = Lcm::new("memq://").unwrap();
+        let mut exec = Executive::new(&lcm, ExecutiveConfig::default()).unwrap();
+        let ch = exec.robot.config().channels.clone();
+        let cam = exec
+            .robot
+            .config()
+            .cameras
+            .iter()
+            .find(|c| c.name == exec.camera)
+            .unwrap()
+            .channel
+            .clone();
+        // What an earlier simulator left behind, its clock far ahead.
+        let late = i64::MAX / 2;
+        let image = image_t {
+            utime: late,
+            camera: exec.camera.clone(),
+            ..Default::default()
+        };
+        let status = arm_status_t {
+            utime: late,
+            robot: exec.robot.name().to_string(),
+            ..Default::default()
+        };
+        for _ in 0..3 {
+            lcm.publish(&cam, &image).unwrap();
+            lcm.publish(&ch.arm_status, &status).unwrap();
+        }
+        // Some of it already taken off the bus (an image and a status, one
+        // message per call), some still pending.
+        lcm.handle_timeout(Duration::ZERO).unwrap();
+        lcm.handle_timeout(Duration::ZERO).unwrap();
+        exec.refresh_status(Duration::ZERO).unwrap();
+        exec.forget_queued();
+        assert!(exec.images.try_recv().is_none(), "a stale image is left");
+        assert!(exec.status.try_recv().is_none(), "a stale status is left");
+        assert!(exec.last_status.is_none(), "the last status is kept");
+        // What comes after the pick began is kept.
+        lcm.publish(&cam, &image_t { utime: 5, ..image }).unwrap();
+        lcm.handle_timeout(Duration::ZERO).unwrap();
+        let fresh = exec
+            .images
+            .try_recv()
+            .expect("a new image")
+            .expect("decodes");
+        assert_eq!(fresh.message.utime, 5);
+    }
+
+    #[test]
     fn most_accessible_hypotheses_go_first_and_a_nan_one_is_an_error() {
         let robot = Robot::load("stair1").unwrap();
         let world = planner::scenes::world(&robot, "dishwasher", 0.0).unwrap();
