@@ -905,29 +905,28 @@ impl<'a> Executive<'a> {
         // Something between the fingers keeps them apart; an empty hand
         // closes fully (the paper's check from the gripper opening).
         let min = self.robot.config().gripper.min_opening;
-        let holds = |s: &arm_status_t| s.gripper_opening > min + HOLDING_MARGIN;
+        // The failure if the hand in status `s` holds nothing, else None.
+        let empty = |s: &arm_status_t, what: &str| {
+            (s.gripper_opening <= min + HOLDING_MARGIN).then(|| {
+                fail(
+                    pick_result_t::OUTCOME_SLIPPED,
+                    format!(
+                        "the object {what}: the hand closed to {:.1} mm",
+                        s.gripper_opening * 1e3
+                    ),
+                )
+            })
+        };
         // The hand is where the approach stopped, on or against the object:
         // lift from there rather than first returning to the planned grasp.
         // An empty hand lifts too, to get clear before the next attempt.
         self.publish_trajectory(plan.lift.clone(), "lifting", PlanStart::Shifted, Guard::Off)?;
-        if !holds(&closed) {
-            return Err(fail(
-                pick_result_t::OUTCOME_SLIPPED,
-                format!(
-                    "the object was not caught: the hand closed to {:.1} mm",
-                    closed.gripper_opening * 1e3
-                ),
-            ));
+        if let Some(f) = empty(&closed, "was not caught") {
+            return Err(f);
         }
         let held = self.wait_robot_time(self.cfg.hold_seconds, "holding")?;
-        if !holds(&held) {
-            return Err(fail(
-                pick_result_t::OUTCOME_SLIPPED,
-                format!(
-                    "the object slipped out while held: the hand closed to {:.1} mm",
-                    held.gripper_opening * 1e3
-                ),
-            ));
+        if let Some(f) = empty(&held, "slipped out while held") {
+            return Err(f);
         }
         Ok(held.gripper_opening)
     }
@@ -1306,20 +1305,25 @@ fn first_contact(
     b: &[f64],
     opening: f64,
 ) -> Option<(f64, String)> {
+    way_steps(a, b).find_map(|(t, q)| match world.check(robot, &q, opening) {
+        Ok(None) => None,
+        Ok(Some(contact)) => Some((t, contact.to_string())),
+        Err(e) => Some((t, e.to_string())),
+    })
+}
+
+/// The straight joint-space way from `a` to `b` in steps of at most
+/// [`ROUTE_CHECK_STEP_RAD`] on any joint: (fraction of the way, joints).
+fn way_steps<'a>(a: &'a [f64], b: &'a [f64]) -> impl Iterator<Item = (f64, Vec<f64>)> + 'a {
     let widest = a
         .iter()
         .zip(b)
         .map(|(x, y)| (y - x).abs())
         .fold(0.0, f64::max);
     let steps = (widest / ROUTE_CHECK_STEP_RAD).ceil().max(1.0) as usize;
-    (0..=steps).find_map(|k| {
+    (0..=steps).map(move |k| {
         let t = k as f64 / steps as f64;
-        let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect();
-        match world.check(robot, &q, opening) {
-            Ok(None) => None,
-            Ok(Some(contact)) => Some((t, contact.to_string())),
-            Err(e) => Some((t, e.to_string())),
-        }
+        (t, a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect())
     })
 }
 
@@ -1334,35 +1338,13 @@ fn blocked_way(
     b: &[f64],
     opening: f64,
 ) -> Option<(f64, String)> {
-    let Some(t_free) = first_free(robot, world, a, b, opening) else {
+    let free = way_steps(a, b).find(|(_, q)| world.is_free(robot, q, opening));
+    let Some((t_free, mid)) = free else {
         // Never free: the whole way touches what the arm starts against.
         return first_contact(robot, world, a, b, opening);
     };
-    let mid: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t_free * (y - x)).collect();
     first_contact(robot, world, &mid, b, opening)
         .map(|(t, what)| (t_free + t * (1.0 - t_free), what))
-}
-
-/// The first step of the straight way from `a` to `b` that is free of
-/// `world`, as a fraction of the way.
-fn first_free(
-    robot: &Robot,
-    world: &planner::CollisionWorld,
-    a: &[f64],
-    b: &[f64],
-    opening: f64,
-) -> Option<f64> {
-    let widest = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (y - x).abs())
-        .fold(0.0, f64::max);
-    let steps = (widest / ROUTE_CHECK_STEP_RAD).ceil().max(1.0) as usize;
-    (0..=steps).find_map(|k| {
-        let t = k as f64 / steps as f64;
-        let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect();
-        world.is_free(robot, &q, opening).then_some(t)
-    })
 }
 
 /// Waypoints from `from` to the put-away configuration `to` that keep the
