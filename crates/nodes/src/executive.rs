@@ -586,16 +586,7 @@ impl<'a> Executive<'a> {
                 t.num_points = t.points.len() as i32;
             }
         }
-        let plan_id = self.next_plan_id;
-        self.next_plan_id += 1;
-        t.plan_id = plan_id;
-        t.utime = now_utime();
-        let duration = t.points.last().map_or(0.0, |p| p.time_from_start);
-        self.lcm
-            .publish(&self.robot.config().channels.joint_trajectory, &t)
-            .map_err(|e| fail(pick_result_t::OUTCOME_FAULT, e.to_string()))?;
-        let timeout =
-            self.cfg.status_timeout + self.cfg.motion_slack + Duration::from_secs_f64(duration);
+        let (plan_id, timeout) = self.send_trajectory(&mut t)?;
         let mut contact = ContactWatch::new(&t);
         let ended = self.wait_status(timeout, what, |s| {
             fault_in(s, plan_id, what)?;
@@ -620,6 +611,25 @@ impl<'a> Executive<'a> {
             .map(|p| p.positions.clone())
             .unwrap_or_default();
         self.settle(plan_id, &goal, what)
+    }
+
+    /// Publishes `t` under the next plan id; returns the id and how long to
+    /// wait for the arm to finish it.
+    fn send_trajectory(
+        &mut self,
+        t: &mut joint_trajectory_t,
+    ) -> Result<(i64, Duration), StepFailure> {
+        let plan_id = self.next_plan_id;
+        self.next_plan_id += 1;
+        t.plan_id = plan_id;
+        t.utime = now_utime();
+        self.lcm
+            .publish(&self.robot.config().channels.joint_trajectory, t)
+            .map_err(|e| fail(pick_result_t::OUTCOME_FAULT, e.to_string()))?;
+        let duration = t.points.last().map_or(0.0, |p| p.time_from_start);
+        let timeout =
+            self.cfg.status_timeout + self.cfg.motion_slack + Duration::from_secs_f64(duration);
+        Ok((plan_id, timeout))
     }
 
     /// A guarded move met something: the arm is held where it is, before
@@ -651,16 +661,7 @@ impl<'a> Executive<'a> {
         };
         t.points = vec![hold(0.0), hold(HOLD_DURATION_S)];
         t.num_points = 2;
-        let plan_id = self.next_plan_id;
-        self.next_plan_id += 1;
-        t.plan_id = plan_id;
-        t.utime = now_utime();
-        self.lcm
-            .publish(&self.robot.config().channels.joint_trajectory, &t)
-            .map_err(|e| fail(pick_result_t::OUTCOME_FAULT, e.to_string()))?;
-        let timeout = self.cfg.status_timeout
-            + self.cfg.motion_slack
-            + Duration::from_secs_f64(HOLD_DURATION_S);
+        let (plan_id, timeout) = self.send_trajectory(&mut t)?;
         self.wait_status(timeout, what, |s| {
             fault_in(s, plan_id, what)?;
             Ok(s.plan_id == plan_id && s.state == arm_status_t::STATE_DONE)
