@@ -6,7 +6,9 @@
 mod common;
 
 /// A table row: class, scenes, mean and median error of the best point and
-/// mean error of the nearest of the best K (cm), scenes with no point.
+/// mean error of the nearest of the best K (cm), scenes with no point, and
+/// the percentage of best points whose closing direction is within 30
+/// degrees of the label's.
 #[derive(Debug, Clone, PartialEq)]
 struct Row {
     class: String,
@@ -15,6 +17,7 @@ struct Row {
     median: Option<f64>,
     nearest: Option<f64>,
     no_point: usize,
+    closing_within_30: Option<f64>,
 }
 
 fn rows(stdout: &str) -> Vec<Row> {
@@ -25,7 +28,7 @@ fn rows(stdout: &str) -> Vec<Row> {
         .take_while(|l| !l.starts_with("no point for"))
         .map(|l| {
             let f: Vec<&str> = l.split_whitespace().collect();
-            assert_eq!(f.len(), 6, "a table row: {l}");
+            assert_eq!(f.len(), 7, "a table row: {l}");
             let num = |s: &str| (s != "-").then(|| s.parse::<f64>().unwrap());
             Row {
                 class: f[0].to_string(),
@@ -34,6 +37,7 @@ fn rows(stdout: &str) -> Vec<Row> {
                 median: num(f[3]),
                 nearest: num(f[4]),
                 no_point: f[5].parse().unwrap(),
+                closing_within_30: num(f[6].trim_end_matches('%')),
             }
         })
         .collect()
@@ -79,6 +83,13 @@ fn oracle_candidates_locate_near_the_labels_and_every_scene_is_counted() {
     assert!(
         mean < 0.3,
         "locator error {mean} cm on exact candidates:\n{stdout}"
+    );
+    // The labels' true image angles, carried back onto the table through
+    // each view's camera, close the fingers as the labels do.
+    let closing = all.closing_within_30.expect("closing directions judged");
+    assert!(
+        closing >= 90.0,
+        "closing within 30 degrees in {closing}% of scenes:\n{stdout}"
     );
     // A perfect detector reports only the labels a view sees: a scene goes
     // without a point only when a view sees none (a mug's handle behind its

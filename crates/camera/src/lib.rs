@@ -8,7 +8,7 @@
 
 use lcmtypes::stair::{camera_model_t, pose_t};
 use nalgebra::{
-    Isometry3, Point2, Point3, Quaternion, Translation3, Unit, UnitQuaternion, Vector3,
+    Isometry3, Point2, Point3, Quaternion, Translation3, Unit, UnitQuaternion, Vector2, Vector3,
 };
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -77,6 +77,12 @@ impl Intrinsics {
         Ok(())
     }
 }
+
+/// Half the pixel span [`PinholeCamera::horizontal_azimuth`] measures over.
+const AZIMUTH_STEP_PX: f64 = 5.0;
+/// Rays flatter than this (the z of their unit direction) meet a horizontal
+/// plane too far off to measure a direction on it.
+const GRAZING_DIRECTION_Z: f64 = 0.05;
 
 /// A ray in the base frame with a unit direction.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -215,6 +221,36 @@ impl PinholeCamera {
         px.x >= -0.5 && px.y >= -0.5 && px.x < k.width as f64 - 0.5 && px.y < k.height as f64 - 0.5
     }
 
+    /// The horizontal direction through base-frame point `at` that shows in
+    /// this image along `image_angle` (radians from the pixel +u axis
+    /// towards +v, modulo pi): its azimuth, radians from the base +x axis
+    /// towards +y, in [0, pi). Carries a grasp angle predicted in an image
+    /// (the Appendix's theta) onto the table's plane. `None` when `at` is
+    /// behind the camera or the camera looks along that plane, where image
+    /// directions say nothing about horizontal ones.
+    pub fn horizontal_azimuth(&self, at: &Point3<f64>, image_angle: f64) -> Option<f64> {
+        let centre = self.project(at)?;
+        // A few pixels either side of the point, met on the plane z = at.z.
+        let step = Vector2::new(image_angle.cos(), image_angle.sin()) * AZIMUTH_STEP_PX;
+        let on_plane = |px: Point2<f64>| {
+            let ray = self.ray(px.x, px.y);
+            let dz = ray.direction.z;
+            if dz.abs() < GRAZING_DIRECTION_Z {
+                return None;
+            }
+            let t = (at.z - ray.origin.z) / dz;
+            (t > 0.0).then(|| ray.at(t))
+        };
+        let d = on_plane(centre + step)? - on_plane(centre - step)?;
+        let azimuth = d.y.atan2(d.x).rem_euclid(std::f64::consts::PI);
+        // rem_euclid can round up to pi itself for tiny negative inputs.
+        Some(if azimuth >= std::f64::consts::PI {
+            0.0
+        } else {
+            azimuth
+        })
+    }
+
     /// From the wire: a `camera_model_t` (as carried by `image_t` and
     /// `grasp_candidates_t`) and the image size it belongs to.
     pub fn from_lcm(model: &camera_model_t, width: i32, height: i32) -> Result<Self, CameraError> {
@@ -302,6 +338,40 @@ mod tests {
             );
             assert!(cam.contains(&px));
         }
+    }
+
+    #[test]
+    fn an_image_angle_goes_back_to_the_horizontal_direction_it_shows() {
+        use std::f64::consts::PI;
+        let at = Point3::new(0.4, 0.1, 0.02);
+        let k = Intrinsics::from_fov(320, 240, 1.0);
+        // Steeply down, obliquely, and from the side and above: perspective
+        // makes image angles differ from the table's, and it must be undone.
+        for eye in [
+            Point3::new(0.35, 0.05, 0.6),
+            Point3::new(0.0, -0.3, 0.4),
+            Point3::new(0.9, 0.4, 0.25),
+        ] {
+            let cam = PinholeCamera::look_at(k, eye, at, Vector3::z()).unwrap();
+            for azimuth in [0.0, 0.4, 1.2, 2.0, 3.0] {
+                let d = Vector3::new(f64::cos(azimuth), f64::sin(azimuth), 0.0) * 0.01;
+                let (a, b) = (
+                    cam.project(&(at - d)).unwrap(),
+                    cam.project(&(at + d)).unwrap(),
+                );
+                let image_angle = (b.y - a.y).atan2(b.x - a.x);
+                let got = cam.horizontal_azimuth(&at, image_angle).unwrap();
+                assert!((0.0..PI).contains(&got), "{got}");
+                let off = (got - azimuth).rem_euclid(PI);
+                assert!(off.min(PI - off) < 1e-3, "eye {eye:?}: {got} for {azimuth}");
+            }
+        }
+        // Level with the point, every image direction is along the table.
+        let level = PinholeCamera::look_at(k, Point3::new(0.0, 0.1, 0.02), at, Vector3::z());
+        assert_eq!(level.unwrap().horizontal_azimuth(&at, 0.3), None);
+        let ahead = (Point3::new(0.7, 0.1, 0.3), Point3::new(1.2, 0.1, 0.0));
+        let behind = PinholeCamera::look_at(k, ahead.0, ahead.1, Vector3::z());
+        assert_eq!(behind.unwrap().horizontal_azimuth(&at, 0.3), None);
     }
 
     #[test]

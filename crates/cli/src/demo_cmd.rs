@@ -232,6 +232,9 @@ struct Trial {
     /// Distance from the attempted grasp point to the nearest labelled
     /// grasp segment, metres (None when no grasp was attempted).
     error: Option<f64>,
+    /// How far the attempted closing direction is from that label's,
+    /// radians (None without a grasp, or where the label closes vertically).
+    closing_error: Option<f64>,
     /// The simulator's judgement: lifted and in the hand at the end.
     lifted: bool,
     /// How far the object rose from its resting pose, metres (the lifted
@@ -929,10 +932,13 @@ fn run_trial(
                 .map(|o| camera::pose_from_lcm(&o.pose).ok())
                 .collect();
             label_error(labels, &poses, &Point3::from(r.grasp.position))
+                .map(|(d, i, label)| (d, i, label.horizontal_closing_error(r.grasp.wrist_angle)))
         }
         _ => None,
     };
-    let error = nearest.map(|(d, _)| d);
+    let error = nearest.map(|(d, _, _)| d);
+    let closing_error = nearest.and_then(|(_, _, c)| c);
+    let nearest = nearest.map(|(d, i, _)| (d, i));
     // In a rack the row goes to the item the pick was for: the one lifted,
     // else the one whose labels the grasp point was nearest.
     let attempted = match (args.scene.as_str(), picked, nearest) {
@@ -959,6 +965,7 @@ fn run_trial(
         outcome,
         message,
         error,
+        closing_error,
         lifted,
         rise,
         picked: picked.and_then(|(i, _)| held.name(i)),
@@ -996,20 +1003,22 @@ fn scene_labels(robot: &Robot, args: &DemoArgs, object: &str, seed: u64) -> Vec<
 }
 
 /// Distance from `point` to the nearest of `labels` (per object, placed at
-/// its pose in `poses`), and that object's index.
+/// its pose in `poses`), that object's index, and the label placed there.
 fn label_error(
     labels: &[Vec<GraspLabel>],
     poses: &[Option<Isometry3<f64>>],
     point: &Point3<f64>,
-) -> Option<(f64, usize)> {
+) -> Option<(f64, usize, GraspLabel)> {
     labels
         .iter()
         .zip(poses)
         .enumerate()
         .filter_map(|(i, (l, pose))| Some((i, l, (*pose)?)))
         .flat_map(|(i, l, pose)| {
-            l.iter()
-                .map(move |g| (distance_to_segment(point, &(pose * g.a), &(pose * g.b)), i))
+            l.iter().map(move |g| {
+                let placed = g.transformed(&pose);
+                (distance_to_segment(point, &placed.a, &placed.b), i, placed)
+            })
         })
         .min_by(|a, b| a.0.total_cmp(&b.0))
 }
@@ -1023,8 +1032,8 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
     }
     println!();
     println!(
-        "{:<16} {:>6} {:>14} {:>12} {:>10}",
-        "object", "trials", "mean error cm", "success %", "sim lifted"
+        "{:<16} {:>6} {:>14} {:>12} {:>10} {:>13}",
+        "object", "trials", "mean error cm", "success %", "sim lifted", "closing <30°"
     );
     let mut rows = Vec::new();
     for o in &objects {
@@ -1037,22 +1046,32 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
             .filter(|t| t.outcome == pick_result_t::OUTCOME_SUCCEEDED && t.lifted)
             .count();
         let lifted = ts.iter().filter(|t| t.lifted).count();
+        // The Appendix's requirement on orientation: within 30 degrees.
+        let judged: Vec<f64> = ts.iter().filter_map(|t| t.closing_error).collect();
+        let within = judged.iter().filter(|e| **e <= 30f64.to_radians()).count();
         println!(
-            "{:<16} {:>6} {:>14} {:>12.0} {:>10}",
+            "{:<16} {:>6} {:>14} {:>12.0} {:>10} {:>13}",
             o,
             ts.len(),
             mean.map_or("-".to_string(), |m| format!("{m:.2}")),
             100.0 * ok as f64 / ts.len() as f64,
-            lifted
+            lifted,
+            if judged.is_empty() {
+                "-".to_string()
+            } else {
+                format!("{within}/{}", judged.len())
+            }
         );
-        rows.push(json!({"object": o, "trials": ts.len(), "mean_error_cm": mean, "succeeded": ok, "sim_lifted": lifted}));
+        rows.push(json!({"object": o, "trials": ts.len(), "mean_error_cm": mean, "succeeded": ok, "sim_lifted": lifted, "closing_within_30_deg": within, "closing_judged": judged.len()}));
     }
     let detail: Vec<_> = trials
         .iter()
         .map(|t| {
             json!({
                 "object": t.object, "seed": t.seed, "outcome": outcome_name(t.outcome),
-                "message": t.message, "grasp_error_m": t.error, "sim_lifted": t.lifted,
+                "message": t.message, "grasp_error_m": t.error,
+                "closing_error_deg": t.closing_error.map(f64::to_degrees),
+                "sim_lifted": t.lifted,
                 "object_rise_m": t.rise, "picked": t.picked,
                 "duration_s": t.duration,
                 "stages_s": {

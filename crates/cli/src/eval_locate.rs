@@ -42,6 +42,20 @@ pub struct EvalLocateArgs {
     top_k: usize,
 }
 
+/// The best hypothesis's error against the label nearest it, and the
+/// nearest of the best K's.
+#[derive(Clone, Copy)]
+struct Score {
+    first: f64,
+    nearest: f64,
+    /// How far the best hypothesis's closing direction is from the label's,
+    /// radians; `None` where the label closes vertically.
+    closing: Option<f64>,
+}
+
+/// The Appendix counts an orientation right within 30 degrees.
+const CLOSING_TOLERANCE_DEG: f64 = 30.0;
+
 /// Distance from `p` to the segment [a, b].
 fn to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
     let ab = b - a;
@@ -81,7 +95,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
         .filter(|c| c.is_training())
         .collect();
     let opts = SceneOptions::default();
-    let mut errors: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    let mut errors: BTreeMap<String, Vec<Score>> = BTreeMap::new();
     let mut failures: BTreeMap<String, Vec<String>> = BTreeMap::new();
     for k in 0..args.scenes {
         let seed = synth::image_seed(args.seed, k);
@@ -117,7 +131,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
                         u: l.centre.x,
                         v: l.centre.y,
                         probability: 0.9,
-                        wrist_angle: 0.0,
+                        wrist_angle: l.angle,
                         depth: None,
                     })
                     .collect()
@@ -159,19 +173,26 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
         let outcome = locate::Locator::new(cfg).and_then(|mut l| l.locate(&views, images));
         match outcome {
             Ok(found) => {
-                let error_of = |p: &Point3<f64>| {
+                let nearest_label = |p: &Point3<f64>| {
                     ls.grasps
                         .iter()
-                        .map(|g| to_segment(p, &g.a, &g.b))
-                        .fold(f64::INFINITY, f64::min)
+                        .map(|g| (to_segment(p, &g.a, &g.b), g))
+                        .min_by(|a, b| a.0.total_cmp(&b.0))
                 };
-                let first = error_of(&found.hypotheses[0].position);
+                let best = &found.hypotheses[0];
+                let (first, label) =
+                    nearest_label(&best.position).context("a scene without grasp labels")?;
                 let nearest = found
                     .hypotheses
                     .iter()
-                    .map(|h| error_of(&h.position))
+                    .filter_map(|h| nearest_label(&h.position).map(|(d, _)| d))
                     .fold(f64::INFINITY, f64::min);
-                errors.entry(class).or_default().push((first, nearest));
+                let closing = label.horizontal_closing_error(best.wrist_angle);
+                errors.entry(class).or_default().push(Score {
+                    first,
+                    nearest,
+                    closing,
+                });
             }
             Err(e) => failures.entry(class).or_default().push(e.to_string()),
         }
@@ -180,36 +201,55 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
     eprintln!();
     let nearest_title = format!("nearest of {} (cm)", args.top_k);
     println!(
-        "{:<16} {:>7} {:>16} {:>12} {:>20} {:>9}",
-        "class", "scenes", "mean error (cm)", "median (cm)", nearest_title, "no point"
+        "{:<16} {:>7} {:>16} {:>12} {:>20} {:>9} {:>12}",
+        "class",
+        "scenes",
+        "mean error (cm)",
+        "median (cm)",
+        nearest_title,
+        "no point",
+        "closing <30°"
     );
     let names: std::collections::BTreeSet<&String> = errors.keys().chain(failures.keys()).collect();
-    let (mut all, mut all_nearest, mut all_failed) = (Vec::new(), Vec::new(), 0);
-    let row = |name: &str, first: &mut Vec<f64>, nearest: &mut Vec<f64>, failed: usize| {
-        first.sort_by(f64::total_cmp);
-        nearest.sort_by(f64::total_cmp);
-        let (mean, median) = mean_median(first);
-        let (nearest_mean, _) = mean_median(nearest);
+    let row = |name: &str, scores: &[Score], failed: usize| {
+        let sorted = |f: fn(&Score) -> f64| {
+            let mut v: Vec<f64> = scores.iter().map(f).collect();
+            v.sort_by(f64::total_cmp);
+            v
+        };
+        let (mean, median) = mean_median(&sorted(|s| s.first));
+        let (nearest_mean, _) = mean_median(&sorted(|s| s.nearest));
+        // The Appendix's requirement: the predicted angle within 30 degrees.
+        let judged: Vec<f64> = scores.iter().filter_map(|s| s.closing).collect();
+        let within = judged
+            .iter()
+            .filter(|e| **e <= CLOSING_TOLERANCE_DEG.to_radians())
+            .count();
+        let closing = if judged.is_empty() {
+            "-".to_string()
+        } else {
+            format!("{:.0}%", 100.0 * within as f64 / judged.len() as f64)
+        };
         println!(
-            "{:<16} {:>7} {:>16} {:>12} {:>20} {:>9}",
+            "{:<16} {:>7} {:>16} {:>12} {:>20} {:>9} {:>12}",
             name,
-            first.len() + failed,
+            scores.len() + failed,
             cm(mean),
             cm(median),
             cm(nearest_mean),
-            failed
+            failed,
+            closing
         );
     };
+    let (mut all, mut all_failed) = (Vec::new(), 0);
     for name in names {
-        let pairs = errors.get(name).cloned().unwrap_or_default();
+        let scores = errors.get(name).cloned().unwrap_or_default();
         let failed = failures.get(name).map_or(0, Vec::len);
         all_failed += failed;
-        let (mut first, mut nearest): (Vec<f64>, Vec<f64>) = pairs.into_iter().unzip();
-        all.extend(first.iter().copied());
-        all_nearest.extend(nearest.iter().copied());
-        row(name, &mut first, &mut nearest, failed);
+        row(name, &scores, failed);
+        all.extend(scores);
     }
-    row("all", &mut all, &mut all_nearest, all_failed);
+    row("all", &all, all_failed);
     for (class, why) in &failures {
         for w in why {
             println!("no point for a {class}: {w}");

@@ -19,8 +19,9 @@ pub struct PlanArgs {
     /// Obstacle scene: table, clutter or dishwasher.
     #[arg(long, default_value = "table")]
     scene: String,
-    /// Grasp point in the base frame, metres, and optionally the wrist
-    /// angle in radians: x,y,z[,angle].
+    /// Grasp point in the base frame, metres, and optionally the direction
+    /// the fingers close along, as an azimuth from the base x axis towards
+    /// y in radians: x,y,z[,angle].
     #[arg(long, allow_hyphen_values = true)]
     grasp: String,
     /// Seeds IK restarts, redundancy sampling and PRM.

@@ -176,7 +176,11 @@ pub struct Hypothesis {
     pub log_likelihood: f64,
     /// How many views have a candidate ray (or stereo point) reaching the cell.
     pub num_views: usize,
-    /// Wrist angle of the candidate that supports the point most strongly.
+    /// The direction the fingers should close along, as an azimuth in the
+    /// base frame's horizontal plane: radians from +x towards +y, in
+    /// [0, pi) (the fingers are symmetric). From the views' predicted image
+    /// angles (the Appendix's theta), carried onto the plane through
+    /// `position`; 0 when no view predicts one there.
     pub wrist_angle: f64,
 }
 
@@ -344,7 +348,7 @@ pub(crate) fn select(
             cell: c.cell,
             log_likelihood: c.log_likelihood,
             num_views: c.views.count_ones() as usize,
-            wrist_angle: strongest_wrist_angle(views, grid.ijk(c.cell)),
+            wrist_angle: closing_azimuth(views, grid.ijk(c.cell), &p),
         });
     }
     (hypotheses, rejected)
@@ -475,22 +479,33 @@ pub(crate) fn finish(
     })
 }
 
-fn strongest_wrist_angle(views: &[PreparedView], ijk: [usize; 3]) -> f64 {
-    let mut best = (f64::NEG_INFINITY, 0.0);
+/// Where the fingers should close at `point`, found in cell `ijk`: the
+/// azimuth in the base frame (see [`Hypothesis::wrist_angle`]). Each view's
+/// strongest candidate there predicted an angle in its image (Appendix);
+/// carried onto the horizontal plane through the point, the views vote as
+/// doubled angles (directions modulo pi), weighted by their support.
+fn closing_azimuth(views: &[PreparedView], ijk: [usize; 3], point: &Point3<f64>) -> f64 {
+    let mut vote = nalgebra::Vector2::zeros();
     for v in views {
-        if let Some((u, px_v, z)) = v.project_cell(ijk) {
-            for r in &v.rays {
-                let s = match v.spread(r, u, px_v, z) {
-                    model::Spread::Mono(s) | model::Spread::Stereo(s) => s,
-                    model::Spread::None => continue,
-                };
-                if s > best.0 {
-                    best = (s, r.candidate.wrist_angle);
-                }
-            }
+        let Some((u, px_v, z)) = v.project_cell(ijk) else {
+            continue;
+        };
+        let strongest = v
+            .rays
+            .iter()
+            .filter_map(|r| match v.spread(r, u, px_v, z) {
+                model::Spread::Mono(s) | model::Spread::Stereo(s) => Some((s, r)),
+                model::Spread::None => None,
+            })
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        let Some((s, r)) = strongest else {
+            continue;
+        };
+        if let Some(azimuth) = v.camera.horizontal_azimuth(point, r.candidate.wrist_angle) {
+            vote += nalgebra::Vector2::new((2.0 * azimuth).cos(), (2.0 * azimuth).sin()) * s.exp();
         }
     }
-    best.1
+    (vote.y.atan2(vote.x) / 2.0).rem_euclid(std::f64::consts::PI) % std::f64::consts::PI
 }
 
 /// Monocular support must come from rays that actually cross: the widest

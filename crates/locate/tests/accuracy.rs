@@ -21,9 +21,14 @@ fn noise_free_rays_recover_the_point_within_one_cell() {
             "seed {seed}: error {err:.4} m"
         );
         assert_eq!(best.num_views, 2);
+        // The views' image angles, carried back onto the table's plane,
+        // give the closing direction they were made from.
+        let off = (best.wrist_angle - common::TRUE_AZIMUTH).rem_euclid(std::f64::consts::PI);
         assert!(
-            (best.wrist_angle - 0.3).abs() < 1e-12,
-            "angle of the supporting candidate"
+            off.min(std::f64::consts::PI - off) < 1f64.to_radians(),
+            "seed {seed}: closing azimuth {:.4}, expected {}",
+            best.wrist_angle,
+            common::TRUE_AZIMUTH
         );
     }
 }

@@ -44,6 +44,11 @@ pub mod sheet;
 pub use classes::{ObjectClass, UnknownClass};
 pub use io::{load_model, LoadError, Sidecar, SidecarGrasp};
 
+/// A round part's axis within about 17 degrees of vertical stands upright.
+const UPRIGHT_AXIS_SIN: f64 = 0.3;
+/// A closing axis more than 60 degrees from horizontal closes vertically.
+const VERTICAL_CLOSING_COS: f64 = 0.5;
+
 /// A grasp label in the object frame. See the crate docs for conventions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GraspLabel {
@@ -99,6 +104,34 @@ impl GraspLabel {
     /// The label's middle: the grasp point.
     pub fn centre(&self) -> Point3<f64> {
         nalgebra::center(&self.a, &self.b)
+    }
+
+    /// How far fingers closing horizontally along `azimuth` (radians from
+    /// the frame's +x towards +y) are from closing as this label says, in
+    /// [0, pi/2]; directions count modulo pi, the fingers being symmetric.
+    /// A round part is closed on across its axis, so any direction across
+    /// the axis's horizontal projection is right, and every one is for an
+    /// upright part. `None` when the label closes (nearly) vertically: no
+    /// horizontal direction is then right or wrong.
+    pub fn horizontal_closing_error(&self, azimuth: f64) -> Option<f64> {
+        let wanted = match self.round_about {
+            Some(axis) => {
+                let flat = Vector3::new(axis.x, axis.y, 0.0);
+                if flat.norm() < UPRIGHT_AXIS_SIN {
+                    return Some(0.0);
+                }
+                Vector3::z().cross(&flat)
+            }
+            None => {
+                let flat = Vector3::new(self.closing.x, self.closing.y, 0.0);
+                if flat.norm() < VERTICAL_CLOSING_COS {
+                    return None;
+                }
+                flat
+            }
+        };
+        let off = (wanted.y.atan2(wanted.x) - azimuth).rem_euclid(std::f64::consts::PI);
+        Some(off.min(std::f64::consts::PI - off))
     }
 
     /// The same label in another frame (`iso` maps this frame to that one).

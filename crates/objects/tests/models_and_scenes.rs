@@ -314,3 +314,52 @@ fn image_angles_follow_the_projected_axes() {
         assert!((c2 * c2 + s2 * s2 - 1.0).abs() < 1e-12);
     }
 }
+
+#[test]
+fn a_closing_direction_is_judged_modulo_pi_and_across_a_round_axis() {
+    use nalgebra::{Point3, Vector3};
+    use objects::GraspLabel;
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let near = |a: Option<f64>, b: f64| a.is_some_and(|a| (a - b).abs() < 1e-9);
+    // A handle closed along y: y itself is right either way round, x is as
+    // wrong as can be, and 45 degrees is half way.
+    let handle = GraspLabel::segment(
+        Point3::origin(),
+        Point3::new(0.0, 0.0, 0.05),
+        0.01,
+        -Vector3::z(),
+        Vector3::y(),
+    );
+    assert!(near(handle.horizontal_closing_error(FRAC_PI_2), 0.0));
+    assert!(near(handle.horizontal_closing_error(-FRAC_PI_2), 0.0));
+    assert!(near(handle.horizontal_closing_error(3.0 * FRAC_PI_2), 0.0));
+    assert!(near(handle.horizontal_closing_error(0.0), FRAC_PI_2));
+    assert!(near(handle.horizontal_closing_error(PI / 4.0), PI / 4.0));
+    // A pencil lying along x is closed on across it, along y.
+    let pencil = GraspLabel::round(
+        Point3::new(-0.05, 0.0, 0.0),
+        Point3::new(0.05, 0.0, 0.0),
+        0.004,
+        -Vector3::z(),
+    );
+    assert!(near(pencil.horizontal_closing_error(FRAC_PI_2), 0.0));
+    assert!(near(pencil.horizontal_closing_error(0.0), FRAC_PI_2));
+    // A standing stem is round about a vertical axis: any direction works.
+    let stem = GraspLabel::round(
+        Point3::origin(),
+        Point3::new(0.0, 0.0, 0.08),
+        0.004,
+        Vector3::x(),
+    );
+    assert!(near(stem.horizontal_closing_error(1.3), 0.0));
+    // Fingers closing vertically (a plate's rim from the side): no
+    // horizontal direction is right or wrong.
+    let rim = GraspLabel::segment(
+        Point3::origin(),
+        Point3::origin(),
+        0.005,
+        Vector3::x(),
+        Vector3::z(),
+    );
+    assert_eq!(rim.horizontal_closing_error(0.3), None);
+}

@@ -10,15 +10,15 @@
 //!   seventh (the arm's self-motion) is sampled by solving from many seeds
 //!   and the solution with the most clearance from obstacles wins.
 //!
-//! Wrist angle convention: the fingers close along the reference axis
-//! turned by `wrist_angle` about the approach direction; the reference
-//! axis is the base x axis for a downward approach and the horizontal
-//! perpendicular to the approach for an outward one (fingers closing
-//! sideways, as on a standing mug). It is defined modulo pi (the fingers
-//! are symmetric).
+//! Wrist angle convention: the grasp hypothesis gives the direction the
+//! fingers should close along as an azimuth in the base frame's horizontal
+//! plane (radians from +x towards +y, modulo pi: the fingers are symmetric);
+//! see `locate::Hypothesis::wrist_angle`. Each approach closes along that
+//! direction as seen across it: exactly for a downward hand, and for a
+//! sideways one along the horizontal across its approach.
 
 use kinematics::{GraspTarget, Robot};
-use nalgebra::{Point3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Point3, Unit, Vector3};
 
 /// How the hand comes in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,21 +57,21 @@ pub fn outward_direction(p: &Point3<f64>) -> Unit<Vector3<f64>> {
     Unit::try_new(Vector3::new(p.x, p.y, 0.0), 1e-9).unwrap_or(Vector3::x_axis())
 }
 
-/// The closing axis for an approach and a wrist angle (see the module doc).
-pub fn closing_axis(
-    approach: &Unit<Vector3<f64>>,
-    reference: &Vector3<f64>,
-    wrist_angle: f64,
-) -> Unit<Vector3<f64>> {
-    let reference = reference - approach.into_inner() * reference.dot(approach);
-    let reference = Unit::try_new(reference, 1e-9).unwrap_or_else(|| {
-        // The reference is along the approach: any perpendicular will do.
-        Unit::new_normalize(approach.cross(&Vector3::y()))
-    });
-    Unit::new_normalize(
-        UnitQuaternion::from_axis_angle(approach, wrist_angle) * reference.into_inner(),
-    )
+/// The closing axis for an approach and a closing azimuth (see the module
+/// doc): the horizontal direction at `azimuth` with its component along the
+/// approach removed. Where that direction runs (nearly) along the approach,
+/// no closing across it can follow it, and the fingers close along the
+/// horizontal across the approach.
+pub fn closing_axis(approach: &Unit<Vector3<f64>>, azimuth: f64) -> Unit<Vector3<f64>> {
+    let wanted = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
+    let across = wanted - approach.into_inner() * wanted.dot(approach);
+    Unit::try_new(across, ALONG_APPROACH_SIN)
+        .or_else(|| Unit::try_new(Vector3::z().cross(approach), 1e-9))
+        .unwrap_or_else(|| Unit::new_normalize(approach.cross(&Vector3::y())))
 }
+
+/// A closing direction within about 11 degrees of the approach runs along it.
+const ALONG_APPROACH_SIN: f64 = 0.2;
 
 /// The hand poses to try for a grasp point, most preferred first.
 pub fn candidate_poses(
@@ -83,8 +83,8 @@ pub fn candidate_poses(
 ) -> Vec<GraspPose> {
     let down = -Vector3::z_axis();
     let out = outward_direction(point);
-    let make = |kind: ApproachKind, approach: Unit<Vector3<f64>>, reference: Vector3<f64>| {
-        let closing = closing_axis(&approach, &reference, wrist_angle);
+    let make = |kind: ApproachKind, approach: Unit<Vector3<f64>>| {
+        let closing = closing_axis(&approach, wrist_angle);
         GraspPose {
             kind,
             target: GraspTarget {
@@ -95,8 +95,8 @@ pub fn candidate_poses(
             pre_grasp: point - approach.into_inner() * approach_distance,
         }
     };
-    let downward = make(ApproachKind::Downward, down, Vector3::x());
-    let outward = make(ApproachKind::Outward, out, Vector3::z().cross(&out));
+    let downward = make(ApproachKind::Downward, down);
+    let outward = make(ApproachKind::Outward, out);
     // From above at an angle: the approach tilted from vertical towards the
     // object as seen from the base, 30 and 60 degrees. It stays in the
     // vertical plane through the base axis, so a 5-dof arm can orient it
@@ -107,7 +107,7 @@ pub fn candidate_poses(
             let t = tilt.to_radians();
             let approach =
                 Unit::new_normalize(down.into_inner() * t.cos() + out.into_inner() * t.sin());
-            make(ApproachKind::Tilted, approach, Vector3::x())
+            make(ApproachKind::Tilted, approach)
         })
         .collect();
     let radius = (point.x * point.x + point.y * point.y).sqrt();
@@ -134,16 +134,29 @@ mod tests {
     use super::*;
 
     #[test]
-    fn closing_axis_is_perpendicular_to_the_approach_and_turns_with_the_angle() {
+    fn the_fingers_close_along_the_azimuth_as_seen_across_each_approach() {
+        use std::f64::consts::FRAC_PI_2;
         let down = -Vector3::z_axis();
-        let c0 = closing_axis(&down, &Vector3::x(), 0.0);
-        assert!((c0.into_inner() - Vector3::x()).norm() < 1e-12);
-        let c90 = closing_axis(&down, &Vector3::x(), std::f64::consts::FRAC_PI_2);
-        assert!(c90.dot(&down).abs() < 1e-12 && c90.dot(&c0).abs() < 1e-12);
+        for azimuth in [0.0, 0.5, FRAC_PI_2, 2.5] {
+            let c = closing_axis(&down, azimuth);
+            let wanted = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
+            assert!((c.into_inner() - wanted).norm() < 1e-12, "{azimuth}");
+        }
+        // From the side, a closing direction across the approach is kept;
+        // one along it cannot be, and the fingers close sideways.
         let out = outward_direction(&Point3::new(0.3, 0.3, 0.1));
         let sideways = Vector3::z().cross(&out);
-        let c = closing_axis(&out, &sideways, 0.0);
-        assert!((c.into_inner() - sideways).norm() < 1e-12);
+        let across = sideways.y.atan2(sideways.x);
+        assert!((closing_axis(&out, across).into_inner() - sideways).norm() < 1e-12);
+        let along = out.y.atan2(out.x);
+        let c = closing_axis(&out, along);
+        assert!(c.dot(&out).abs() < 1e-12 && c.dot(&sideways).abs() > 1.0 - 1e-12);
+        // Tilted, the closing stays across the approach and as near the
+        // wanted direction as that allows.
+        let tilted = Unit::new_normalize(down.into_inner() + out.into_inner());
+        let c = closing_axis(&tilted, 0.2);
+        assert!(c.dot(&tilted).abs() < 1e-12);
+        assert!(c.dot(&Vector3::new(0.2f64.cos(), 0.2f64.sin(), 0.0)) > 0.7);
     }
 
     #[test]

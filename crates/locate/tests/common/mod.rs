@@ -76,6 +76,21 @@ pub fn ring(rng: &mut ChaCha8Rng, n: usize, target: Point3<f64>) -> Vec<PinholeC
 
 /// A view of `truth` from `cam`: one candidate at its projection (pixel
 /// noise `px_noise`), plus `clutter` random candidates; stereo depth when asked.
+/// The base-frame azimuth of the fingers' closing direction at the true
+/// point; [`view`]'s true candidate predicts it in the image.
+pub const TRUE_AZIMUTH: f64 = 0.3;
+
+/// The image angle, radians modulo pi, at which `cam` sees the horizontal
+/// direction at `azimuth` through `at`.
+pub fn image_angle_of(cam: &PinholeCamera, at: &Point3<f64>, azimuth: f64) -> f64 {
+    let d = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0) * 0.01;
+    let (a, b) = (
+        cam.project(&(at - d)).unwrap(),
+        cam.project(&(at + d)).unwrap(),
+    );
+    (b.y - a.y).atan2(b.x - a.x)
+}
+
 pub fn view(
     rng: &mut ChaCha8Rng,
     name: &str,
@@ -86,12 +101,13 @@ pub fn view(
     stereo: bool,
 ) -> View {
     let px = cam.project(truth).expect("truth in front of the camera");
+    let wrist_angle = image_angle_of(cam, truth, TRUE_AZIMUTH);
     let depth = stereo.then(|| cam.to_camera(truth).z);
     let mut candidates = vec![Candidate {
         u: px.x + rng.gen_range(-px_noise..=px_noise),
         v: px.y + rng.gen_range(-px_noise..=px_noise),
         probability: rng.gen_range(0.6..0.95),
-        wrist_angle: 0.3,
+        wrist_angle,
         depth,
     }];
     for _ in 0..clutter {
