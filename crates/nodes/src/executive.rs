@@ -921,7 +921,12 @@ impl<'a> Executive<'a> {
         // The hand is where the approach stopped, on or against the object:
         // lift from there rather than first returning to the planned grasp.
         // An empty hand lifts too, to get clear before the next attempt.
-        self.publish_trajectory(plan.lift.clone(), "lifting", PlanStart::Shifted, Guard::Off)?;
+        let now = self
+            .refresh_status(self.cfg.status_timeout)?
+            .positions
+            .clone();
+        let lift = lift_from(&self.robot, &self.put_away_world, &now, &plan.lift)?;
+        self.publish_trajectory(lift, "lifting", PlanStart::Shifted, Guard::Off)?;
         if let Some(f) = empty(&closed, "was not caught") {
             return Err(f);
         }
@@ -1291,6 +1296,51 @@ fn shifted_to(
             robot.check_limits(&p.positions).ok().map(|()| p)
         })
         .collect()
+}
+
+/// The lift for an arm at `now`: the planned one moved to start there, as
+/// long as that keeps it within the joint limits; else (a guarded approach
+/// stopped far from the planned grasp, near a limit) one solved afresh
+/// straight up from where the hand is, by as much as the planned one rises,
+/// checked against `world`'s obstacles.
+fn lift_from(
+    robot: &Robot,
+    world: &planner::CollisionWorld,
+    now: &[f64],
+    planned: &joint_trajectory_t,
+) -> Result<joint_trajectory_t, StepFailure> {
+    let (Some(first), Some(last)) = (planned.points.first(), planned.points.last()) else {
+        return Err(fail(
+            pick_result_t::OUTCOME_FAULT,
+            "lifting: the plan's lift has no points",
+        ));
+    };
+    if first.positions.len() != now.len() || shifted_to(planned, now, robot).is_some() {
+        // publish_trajectory shifts it (or names the mismatch).
+        return Ok(planned.clone());
+    }
+    let height = |q: &[f64]| robot.tool_pose(q).map(|p| p.translation.z);
+    let rise = match (height(&first.positions), height(&last.positions)) {
+        (Ok(a), Ok(b)) => b - a,
+        (Err(e), _) | (_, Err(e)) => {
+            return Err(fail(pick_result_t::OUTCOME_FAULT, format!("lifting: {e}")));
+        }
+    };
+    let options = planner::PlannerOptions {
+        lift_height: rise,
+        ..Default::default()
+    };
+    let replanned = planner::lift_path(robot, world, now, &options)
+        .map_err(|reason| format!("lifting from where the approach stopped: {reason}"))
+        .and_then(|path| {
+            planner::lift_trajectory(robot, &path, &options).map_err(|e| e.to_string())
+        })
+        .map_err(|why| fail(pick_result_t::OUTCOME_PLANNING_FAILED, why))?;
+    tracing::info!(
+        "executive: lifting: the planned lift moved to the arm leaves the joint limits; \
+         lifting {rise:.2} m straight up from where the hand is"
+    );
+    Ok(replanned.to_lcm(&planned.robot, planned.plan_id, planned.utime))
 }
 
 /// Largest joint step between the configurations checked along a move.
@@ -1829,6 +1879,63 @@ mod tests {
         let mut t_up = t.clone();
         t_up.points[1].positions[0] = t.points[0].positions[0] + 0.5;
         assert!(shifted_to(&t_up, &beyond, &robot).is_none());
+    }
+
+    #[test]
+    fn a_lift_that_cannot_be_shifted_is_solved_from_where_the_arm_is() {
+        let robot = Robot::load("stair1").unwrap();
+        let world = planner::CollisionWorld::with_table(&robot, 0.0);
+        let options = planner::PlannerOptions::default();
+        // A planned lift from a grasp near the base, straight down.
+        let mut planner = planner::Planner::new(
+            std::sync::Arc::new(robot.clone()),
+            world.clone(),
+            options.clone(),
+        )
+        .unwrap();
+        let home = robot.config().driver.home.clone();
+        let plan = planner
+            .plan_pick(&home, &nalgebra::Point3::new(0.28, 0.05, 0.03), 0.0)
+            .unwrap();
+        let planned = plan.lift.to_lcm(robot.name(), 7, 0);
+        // Where the arm is matters: close to the plan, the plan itself.
+        let near: Vec<f64> = plan.q_grasp.iter().map(|q| q + 0.01).collect();
+        assert_eq!(lift_from(&robot, &world, &near, &planned).unwrap(), planned);
+        // Stopped somewhere else, at a grasp of another point, with a lift
+        // that moved there would leave the joint limits (made so here by
+        // turning one of its points far past the base joint's limit): the
+        // lift is solved from where the arm is instead.
+        let stopped = planner
+            .plan_pick(&home, &nalgebra::Point3::new(0.3, -0.08, 0.03), 0.0)
+            .unwrap()
+            .q_grasp;
+        let mut planned = planned;
+        let middle = planned.points.len() / 2;
+        planned.points[middle].positions[0] = robot.upper_limits()[0] + 20.0;
+        assert!(
+            shifted_to(&planned, &stopped, &robot).is_none(),
+            "the case under test"
+        );
+        let lift = lift_from(&robot, &world, &stopped, &planned).unwrap();
+        let first = &lift.points[0].positions;
+        let last = &lift.points.last().unwrap().positions;
+        assert!(first
+            .iter()
+            .zip(&stopped)
+            .all(|(a, b)| (a - b).abs() < 1e-9));
+        robot.check_limits(last).unwrap();
+        let z = |q: &[f64]| robot.tool_pose(q).unwrap().translation.z;
+        let planned_rise =
+            z(&planned.points.last().unwrap().positions) - z(&planned.points[0].positions);
+        assert!(
+            (z(last) - z(first) - planned_rise).abs() < 0.01,
+            "{}",
+            z(last) - z(first)
+        );
+        // Nothing to lift with is an error, not a panic.
+        let empty = joint_trajectory_t::default();
+        let e = lift_from(&robot, &world, &stopped, &empty).unwrap_err();
+        assert!(e.message.contains("no points"), "{}", e.message);
     }
 
     #[test]

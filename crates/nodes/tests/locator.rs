@@ -17,7 +17,21 @@ use std::time::Duration;
 /// On stair1's table, inside the grid derived from the robot.
 const TARGET: [f64; 3] = [0.32, 0.06, 0.05];
 const EYES: [[f64; 3]; 3] = [[0.0, -0.4, 0.55], [0.05, 0.45, 0.5], [0.7, 0.0, 0.6]];
-const ANGLE: f64 = 0.4;
+/// The direction the fingers should close along at the target, as a base
+/// azimuth; each view's candidate predicts it as that view sees it.
+const AZIMUTH: f64 = 0.4;
+
+/// The image angle at which `cam` sees the horizontal direction at
+/// [`AZIMUTH`] through the target.
+fn image_angle(cam: &PinholeCamera) -> f64 {
+    let d = Vector3::new(AZIMUTH.cos(), AZIMUTH.sin(), 0.0) * 0.01;
+    let t = Point3::from(TARGET);
+    let (a, b) = (
+        cam.project(&(t - d)).unwrap(),
+        cam.project(&(t + d)).unwrap(),
+    );
+    (b.y - a.y).atan2(b.x - a.x)
+}
 
 fn camera(eye: [f64; 3]) -> PinholeCamera {
     PinholeCamera::look_at(
@@ -46,7 +60,7 @@ fn candidates_from(eye: [f64; 3], utime: i64) -> grasp_candidates_t {
         depth: f64::NAN,
     };
     let candidates = vec![
-        cand(px.x, px.y, 0.9, ANGLE),
+        cand(px.x, px.y, 0.9, image_angle(&cam)),
         cand(px.x + 60.0, px.y - 40.0, 0.3, -1.0),
     ];
     grasp_candidates_t {
@@ -92,7 +106,13 @@ fn assert_near_target(h: &grasp_hypotheses_t, cell: f64) {
         );
     }
     assert_eq!(best.num_views, 3);
-    assert_eq!(best.wrist_angle, ANGLE);
+    // The views' image angles, carried back onto the table, agree on it.
+    let off = (best.wrist_angle - AZIMUTH).rem_euclid(std::f64::consts::PI);
+    assert!(
+        off.min(std::f64::consts::PI - off) < 1f64.to_radians(),
+        "closing azimuth {} for {AZIMUTH}",
+        best.wrist_angle
+    );
     assert_eq!(best.orientation, [0.0; 4]);
     for w in h.hypotheses.windows(2) {
         assert!(w[0].log_likelihood >= w[1].log_likelihood, "best first");

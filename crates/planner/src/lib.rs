@@ -22,7 +22,9 @@ pub use accessibility::{
     accessibility, most_accessible_first, Accessibility, AccessibilityWeights,
 };
 pub use grasp::{ApproachKind, GraspPose};
-pub use plan::{clear_of_table, PickPlan, Planner, PlannerOptions, TABLE_CLEARANCE};
+pub use plan::{
+    clear_of_table, lift_path, lift_trajectory, PickPlan, Planner, PlannerOptions, TABLE_CLEARANCE,
+};
 pub use trajectory::{Trajectory, TrajectoryPoint};
 pub use world::{CollisionWorld, Contact, Obstacle};
 

@@ -122,6 +122,106 @@ impl std::fmt::Debug for Planner {
     }
 }
 
+/// The lift after a grasp (the paper's 1 ft): the hand straight up by
+/// `options.lift_height` from where it is at `from_q`, closed, checked
+/// against the obstacles but not the target (it is in the hand). Each step
+/// follows the hand's current orientation and may give it up before the
+/// position, as a 5-dof arm cannot keep a downward hand all the way up.
+/// Public so that the executive can lift from wherever a guarded approach
+/// stopped, not only from the planned grasp.
+pub fn lift_path(
+    robot: &Robot,
+    world: &CollisionWorld,
+    from_q: &[f64],
+    options: &PlannerOptions,
+) -> Result<Vec<Vec<f64>>, String> {
+    let start = robot.tool_pose(from_q).map_err(|e| e.to_string())?;
+    let to = Point3::from(start.translation.vector) + Vector3::z() * options.lift_height;
+    let mut without_target = world.clone();
+    without_target.set_target(None);
+    let closing = Vector3::from(robot.config().gripper.closing_axis);
+    straight_line(
+        robot,
+        &without_target,
+        from_q,
+        &to,
+        robot.config().gripper.min_opening,
+        options,
+        |p, prev, k| {
+            // Follow the hand's current orientation, so that what the
+            // solver gives up accumulates gradually along the line.
+            let now = robot.tool_pose(prev).map_err(|e| e.to_string())?;
+            let step = GraspTarget {
+                position: *p,
+                approach: nalgebra::Unit::new_normalize(now.rotation * Vector3::z()),
+                closing: Some(nalgebra::Unit::new_normalize(now.rotation * closing)),
+            };
+            let opts = IkOptions {
+                rng_seed: options.seed ^ (1000 + k as u64),
+                orientation_weight: 0.01,
+                angle_tolerance: 0.8,
+                // Where exactly the lifted object ends up does not matter.
+                position_tolerance: 5e-4,
+                restarts: 0,
+                ..IkOptions::default()
+            };
+            robot
+                .ik(&step, prev, &opts)
+                .map(|s| s.q)
+                .map_err(|e| e.to_string())
+        },
+    )
+}
+
+/// [`lift_path`] timed as one slow motion (the approach's speed).
+pub fn lift_trajectory(
+    robot: &Robot,
+    path: &[Vec<f64>],
+    options: &PlannerOptions,
+) -> Result<Trajectory, PlanError> {
+    Trajectory::from_polyline(robot, path, options.sample_dt, options.approach_speed)
+}
+
+/// A straight Cartesian line of the tool from `from_q`'s pose to `to`, in
+/// `options.line_step` steps, each solved by `solve(point, previous q, step)`
+/// and refused on an IK branch jump or a contact in `world`.
+fn straight_line(
+    robot: &Robot,
+    world: &CollisionWorld,
+    from_q: &[f64],
+    to: &Point3<f64>,
+    opening: f64,
+    options: &PlannerOptions,
+    mut solve: impl FnMut(&Point3<f64>, &[f64], usize) -> Result<Vec<f64>, String>,
+) -> Result<Vec<Vec<f64>>, String> {
+    let start = robot.tool_pose(from_q).map_err(|e| e.to_string())?;
+    let from = Point3::from(start.translation.vector);
+    let steps = ((to - from).norm() / options.line_step).ceil().max(1.0) as usize;
+    let mut path = vec![from_q.to_vec()];
+    for k in 1..=steps {
+        let p = from + (to - from) * (k as f64 / steps as f64);
+        let prev = path.last().expect("path starts with from_q").clone();
+        let q = solve(&p, &prev, k)?;
+        let jump = q
+            .iter()
+            .zip(&prev)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        if jump > options.max_line_joint_step {
+            return Err(format!(
+                "the straight line needs a joint jump of {jump:.2} rad at step {k} of {steps}"
+            ));
+        }
+        if let Some(contact) = world.check(robot, &q, opening).map_err(|e| e.to_string())? {
+            return Err(format!(
+                "the straight line collides at step {k} of {steps}: {contact}"
+            ));
+        }
+        path.push(q);
+    }
+    Ok(path)
+}
+
 /// The rows and limits of a robot as the bridge wants them.
 pub fn kdl_chain(robot: &Robot) -> Result<KdlChain, PlanError> {
     let rows: Vec<ompl_bridge::DhRow> = robot
@@ -300,29 +400,6 @@ impl Planner {
         }
     }
 
-    /// IK that gives up the hand's orientation before its position: for the
-    /// lift, where a 5-dof arm cannot keep a downward hand all the way up.
-    fn ik_position_first(
-        &self,
-        target: &GraspTarget,
-        seed: &[f64],
-        salt: u64,
-    ) -> Result<Vec<f64>, String> {
-        let opts = IkOptions {
-            rng_seed: self.options.seed ^ salt,
-            orientation_weight: 0.01,
-            angle_tolerance: 0.8,
-            // Where exactly the lifted object ends up does not matter.
-            position_tolerance: 5e-4,
-            restarts: 0,
-            ..IkOptions::default()
-        };
-        self.robot
-            .ik(target, seed, &opts)
-            .map(|s| s.q)
-            .map_err(|e| e.to_string())
-    }
-
     /// The grasp configuration and its opening: for a redundant arm the
     /// sampled IK solution with the most clearance, for a 5-dof arm the
     /// solution from the seed.
@@ -430,74 +507,30 @@ impl Planner {
     }
 
     /// A straight Cartesian line from `from_q`'s tool pose to `to`, keeping
-    /// the orientation; every step IK-solved from the previous and checked.
+    /// the target's orientation (the approach); every step IK-solved from the
+    /// previous and checked, the target object included.
     fn line(
         &self,
         from_q: &[f64],
         to: &Point3<f64>,
         target: &GraspTarget,
         opening: f64,
-        check_target: bool,
-        keep_orientation: bool,
     ) -> Result<Vec<Vec<f64>>, String> {
-        let start = self.robot.tool_pose(from_q).map_err(|e| e.to_string())?;
-        let from = Point3::from(start.translation.vector);
-        let steps = ((to - from).norm() / self.options.line_step)
-            .ceil()
-            .max(1.0) as usize;
-        let mut path = vec![from_q.to_vec()];
-        let world = if check_target {
-            self.world.clone()
-        } else {
-            let mut w = (*self.world).clone();
-            w.set_target(None);
-            Arc::new(w)
-        };
-        for k in 1..=steps {
-            let p = from + (to - from) * (k as f64 / steps as f64);
-            let prev = path.last().expect("path starts with from_q").clone();
-            let step_target = if keep_orientation {
-                GraspTarget {
-                    position: p,
+        straight_line(
+            &self.robot,
+            &self.world,
+            from_q,
+            to,
+            opening,
+            &self.options,
+            |p, prev, k| {
+                let step = GraspTarget {
+                    position: *p,
                     ..*target
-                }
-            } else {
-                // Follow the hand's current orientation, so that what the
-                // solver gives up accumulates gradually along the line.
-                let now = self.robot.tool_pose(&prev).map_err(|e| e.to_string())?;
-                let closing = Vector3::from(self.robot.config().gripper.closing_axis);
-                GraspTarget {
-                    position: p,
-                    approach: nalgebra::Unit::new_normalize(now.rotation * Vector3::z()),
-                    closing: Some(nalgebra::Unit::new_normalize(now.rotation * closing)),
-                }
-            };
-            let q = if keep_orientation {
-                self.ik(&step_target, &prev, 1000 + k as u64)?
-            } else {
-                self.ik_position_first(&step_target, &prev, 1000 + k as u64)?
-            };
-            let jump = q
-                .iter()
-                .zip(&prev)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            if jump > self.options.max_line_joint_step {
-                return Err(format!(
-                    "the straight line needs a joint jump of {jump:.2} rad at step {k} of {steps}"
-                ));
-            }
-            if let Some(contact) = world
-                .check(&self.robot, &q, opening)
-                .map_err(|e| e.to_string())?
-            {
-                return Err(format!(
-                    "the straight line collides at step {k} of {steps}: {contact}"
-                ));
-            }
-            path.push(q);
-        }
-        Ok(path)
+                };
+                self.ik(&step, prev, 1000 + k as u64)
+            },
+        )
     }
 
     /// PRM from `start` to `goal`: the waypoints and the hand opening at
@@ -643,17 +676,16 @@ impl Planner {
             };
             // The straight approach runs from the pre-grasp to the grasp;
             // plan it backwards from the grasp so that it ends exactly there.
-            let approach =
-                match self.line(&q_grasp, &pose.pre_grasp, &pose.target, opening, true, true) {
-                    Ok(mut p) => {
-                        p.reverse();
-                        p
-                    }
-                    Err(reason) => {
-                        rejected.push((pose, reason));
-                        continue;
-                    }
-                };
+            let approach = match self.line(&q_grasp, &pose.pre_grasp, &pose.target, opening) {
+                Ok(mut p) => {
+                    p.reverse();
+                    p
+                }
+                Err(reason) => {
+                    rejected.push((pose, reason));
+                    continue;
+                }
+            };
             let q_pre = approach.first().cloned().unwrap_or(q_pre);
             let (transit, transit_openings) = match self.transit(start, &q_pre, opening) {
                 Ok(t) => t,
@@ -663,15 +695,7 @@ impl Planner {
                     continue;
                 }
             };
-            let lifted = pose.target.position + Vector3::new(0.0, 0.0, self.options.lift_height);
-            let lift = match self.line(
-                &q_grasp,
-                &lifted,
-                &pose.target,
-                self.robot.config().gripper.min_opening,
-                false,
-                false,
-            ) {
+            let lift = match lift_path(&self.robot, &self.world, &q_grasp, &self.options) {
                 Ok(p) => p,
                 Err(reason) => {
                     rejected.push((pose, format!("lift: {reason}")));
@@ -683,8 +707,7 @@ impl Planner {
                 Trajectory::from_path(&self.robot, &transit, o.sample_dt, o.transit_speed)?;
             let approach_traj =
                 Trajectory::from_polyline(&self.robot, &approach, o.sample_dt, o.approach_speed)?;
-            let lift_traj =
-                Trajectory::from_polyline(&self.robot, &lift, o.sample_dt, o.approach_speed)?;
+            let lift_traj = lift_trajectory(&self.robot, &lift, o)?;
             return Ok(PickPlan {
                 grasp: pose,
                 opening,
