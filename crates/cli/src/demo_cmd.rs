@@ -696,7 +696,12 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             "GRASP_CANDIDATES".into(),
         ],
     ))?;
-    sup.start(node("locator", vec!["node".into(), "locator".into()]))?;
+    let mut locator = vec!["node".into(), "locator".into()];
+    if args.scene == "dishwasher" {
+        // Rack items are not where objects lie on a table.
+        locator.push("--no-height-prior".into());
+    }
+    sup.start(node("locator", locator))?;
     sup.start(node(
         "planner",
         vec![

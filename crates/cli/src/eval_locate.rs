@@ -36,6 +36,9 @@ pub struct EvalLocateArgs {
     /// (footnote 5's correspondence check, locate's default settings).
     #[arg(long)]
     correspondence: bool,
+    /// Search with the height prior the locator node uses (Sec. 3.4).
+    #[arg(long)]
+    height_prior: bool,
     /// Also report the error of the nearest of the best K hypotheses: what
     /// the executive's retries with the next hypothesis could reach.
     #[arg(long, default_value_t = 1)]
@@ -155,6 +158,9 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
                 cell: 0.01,
             },
             table_z: Some(opts.table_height),
+            height_prior: args
+                .height_prior
+                .then(crate::node_cmd::training_height_prior),
             top_k: args.top_k,
             correspondence: args
                 .correspondence

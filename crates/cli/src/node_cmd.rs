@@ -139,6 +139,11 @@ pub struct LocatorArgs {
     /// Rays only from candidates above this probability (footnote 7).
     #[arg(long, default_value_t = 0.1)]
     threshold: f64,
+    /// Search without the height prior (Sec. 3.4's P(y_j = 1), learnt from
+    /// where the training objects' grasp points lie on a table): for
+    /// scenes off the table, such as a dishwasher rack.
+    #[arg(long)]
+    no_height_prior: bool,
     /// Create this file once subscribed, so scripts know when to publish.
     #[arg(long)]
     ready_file: Option<PathBuf>,
@@ -162,6 +167,36 @@ fn parse_xyz(flag: &str, s: &str) -> Result<[f64; 3]> {
     }
 }
 
+/// The locator's prior over grasp-point heights above the table (Sec.
+/// 3.4), from the training classes' labels in random resting poses: the
+/// same objects the detector learns from, never the novel ones.
+pub fn training_height_prior() -> locate::HeightPrior {
+    let training: Vec<objects::ObjectClass> = objects::ObjectClass::ALL
+        .iter()
+        .copied()
+        .filter(|c| c.is_training())
+        .collect();
+    locate::HeightPrior::from_heights(objects::grasp_heights(
+        &training,
+        HEIGHT_PRIOR_SAMPLES,
+        HEIGHT_PRIOR_SEED,
+    ))
+}
+
+/// The locator node's parameters (`stair replay` re-runs it with the same).
+pub fn node_locator_config(threshold: f64, height_prior: bool) -> locate::LocatorConfig {
+    locate::LocatorConfig {
+        threshold,
+        height_prior: height_prior.then(training_height_prior),
+        ..Default::default()
+    }
+}
+
+/// Resting poses sampled per training class for the height prior.
+const HEIGHT_PRIOR_SAMPLES: usize = 100;
+/// Fixed, so every locator has the same prior.
+const HEIGHT_PRIOR_SEED: u64 = 0x4e16;
+
 fn locator(args: &LocatorArgs) -> Result<()> {
     if !(args.request_timeout.is_finite() && args.request_timeout > 0.0) {
         bail!(
@@ -181,10 +216,7 @@ fn locator(args: &LocatorArgs) -> Result<()> {
         candidates_channel: args.candidates_channel.clone(),
         request_channel: args.request_channel.clone(),
         hypotheses_channel: args.hypotheses_channel.clone(),
-        locator: locate::LocatorConfig {
-            threshold: args.threshold,
-            ..Default::default()
-        },
+        locator: node_locator_config(args.threshold, !args.no_height_prior),
         grid,
         request_timeout: Duration::from_secs_f64(args.request_timeout),
         ready_file: args.ready_file.clone(),

@@ -31,6 +31,9 @@ pub struct ReplayArgs {
     /// model inside it is the one each candidates message names.
     #[arg(long, default_value = "config/models/default.json")]
     model: PathBuf,
+    /// The locator node ran with `--no-height-prior` (a dishwasher demo).
+    #[arg(long)]
+    no_height_prior: bool,
 }
 
 /// A message as it was logged.
@@ -571,7 +574,14 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
     for h in &ix.hypotheses {
         answers.entry(h.msg.request_id).or_default().push_back(h);
     }
-    let cfg = nodes::LocatorNodeConfig::default();
+    // As the locator node runs by default (`stair node locator`).
+    let cfg = nodes::LocatorNodeConfig {
+        locator: crate::node_cmd::node_locator_config(
+            locate::LocatorConfig::default().threshold,
+            !args.no_height_prior,
+        ),
+        ..Default::default()
+    };
     let mut loc = Tally::default();
     for r in &ix.requests {
         let req = &r.msg;

@@ -90,6 +90,10 @@ pub struct LocatorConfig {
     /// The prior P(y_j = 1) of Sec. 3.4 as a known table height: no cell
     /// whose centre lies below it can be the grasp point. Metres, base frame.
     pub table_z: Option<f64>,
+    /// The prior P(y_j = 1) over heights above `table_z` (Sec. 3.4):
+    /// where grasp points lie on a table, learnt from the training objects.
+    /// `None` = uniform. Needs `table_z`.
+    pub height_prior: Option<HeightPrior>,
     /// How many hypotheses to return.
     pub top_k: usize,
     /// Non-maximum suppression: hypotheses are at least this far apart, metres.
@@ -108,6 +112,7 @@ impl Default for LocatorConfig {
             sigma_depth: 0.01,
             threshold: 0.1,
             table_z: None,
+            height_prior: None,
             top_k: 5,
             nms_distance: 0.03,
             min_triangulation_angle_deg: 2.0,
@@ -116,10 +121,90 @@ impl Default for LocatorConfig {
     }
 }
 
+/// A prior over the grasp point's height above the table: a kernel density
+/// of the heights of labelled grasp points in training scenes, with a floor
+/// so that no height is ruled out (a tall object's handle, a book on end).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeightPrior {
+    /// Heights above the table of training grasp points, metres.
+    pub heights: Vec<f64>,
+    /// Gaussian kernel width, metres.
+    pub bandwidth: f64,
+    /// Density added everywhere, relative to a kernel's peak.
+    pub floor: f64,
+}
+
+impl HeightPrior {
+    /// From sampled heights, with Silverman's rule-of-thumb bandwidth
+    /// (1.06 sigma n^-1/5) and a floor of [`HEIGHT_PRIOR_FLOOR`].
+    pub fn from_heights(heights: Vec<f64>) -> Self {
+        let n = heights.len().max(1) as f64;
+        let mean = heights.iter().sum::<f64>() / n;
+        let var = heights.iter().map(|h| (h - mean).powi(2)).sum::<f64>() / n;
+        Self {
+            bandwidth: (1.06 * var.sqrt() * n.powf(-0.2)).max(1e-4),
+            heights,
+            floor: HEIGHT_PRIOR_FLOOR,
+        }
+    }
+
+    /// ln P(y_j = 1) up to a constant, for a cell `height` above the table.
+    pub fn log_prior(&self, height: f64) -> f64 {
+        let inv = 1.0 / (2.0 * self.bandwidth * self.bandwidth);
+        let density = self
+            .heights
+            .iter()
+            .map(|h| (-(height - h).powi(2) * inv).exp())
+            .sum::<f64>()
+            / self.heights.len().max(1) as f64;
+        (density + self.floor).ln()
+    }
+
+    fn validate(&self, table_z: Option<f64>) -> Result<(), String> {
+        if table_z.is_none() {
+            return Err("height_prior is relative to the table: set table_z too".into());
+        }
+        if self.heights.is_empty() || !self.heights.iter().all(|h| h.is_finite()) {
+            return Err(format!(
+                "height_prior.heights: expected finite heights, got {} value(s){}",
+                self.heights.len(),
+                if self.heights.is_empty() {
+                    ""
+                } else {
+                    " with a non-finite one"
+                }
+            ));
+        }
+        if !(self.bandwidth.is_finite() && self.bandwidth > 0.0) {
+            return Err(format!(
+                "height_prior.bandwidth = {}, expected > 0 m",
+                self.bandwidth
+            ));
+        }
+        if !(self.floor > 0.0 && self.floor <= 1.0) {
+            return Err(format!(
+                "height_prior.floor = {}, expected in (0, 1]",
+                self.floor
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A height no training grasp point came near is this much less likely
+/// (relative to a kernel's peak) than the likeliest, never impossible.
+pub const HEIGHT_PRIOR_FLOOR: f64 = 1e-3;
+
 impl LocatorConfig {
     pub fn validate(&self) -> Result<(), LocateError> {
         let bad = |reason: String| Err(LocateError::BadConfig { reason });
         let positive = |x: f64| x.is_finite() && x > 0.0;
+        if let Some(prior) = &self.height_prior {
+            if let Err(reason) = prior.validate(self.table_z) {
+                return bad(reason);
+            }
+        }
         if !positive(self.sigma_px) {
             return bad(format!("sigma_px = {}, expected > 0 pixels", self.sigma_px));
         }
@@ -172,7 +257,9 @@ pub struct Hypothesis {
     pub position: Point3<f64>,
     /// The winning cell; `position` may lie up to a few cells from it.
     pub cell: usize,
-    /// Eq. 9: the sum over views of log P(y_j = 1 | C_i).
+    /// Eq. 9: the sum over views of log P(y_j = 1 | C_i), plus the log
+    /// height prior when one is configured (then a log posterior, up to a
+    /// constant).
     pub log_likelihood: f64,
     /// How many views have a candidate ray (or stereo point) reaching the cell.
     pub num_views: usize,
@@ -305,6 +392,15 @@ pub(crate) fn select(
     cells: &mut [ScoredCell],
     images: Option<&[GrayView<'_>]>,
 ) -> (Vec<Hypothesis>, usize) {
+    if let (Some(prior), Some(table_z)) = (&cfg.height_prior, cfg.table_z) {
+        // One prior term per layer of the grid; MAP of Eq. 9 times the prior.
+        let layers: Vec<f64> = (0..grid.dims()[2])
+            .map(|k| prior.log_prior(grid.coordinate(2, k) - table_z))
+            .collect();
+        for c in cells.iter_mut() {
+            c.log_likelihood += layers[grid.ijk(c.cell)[2]];
+        }
+    }
     cells.sort_unstable_by(|a, b| {
         b.log_likelihood
             .total_cmp(&a.log_likelihood)

@@ -123,3 +123,68 @@ fn stereo_depth_alone_locates_the_point() {
     let best = locator.locate(&[view], None).unwrap().hypotheses[0];
     assert!((best.position - truth).norm() <= cfg.grid.cell * 3f64.sqrt());
 }
+
+#[test]
+fn the_height_prior_decides_between_equally_supported_points() {
+    use locate::{Candidate, HeightPrior, View};
+    // Two points every view sees equally well, 2 cm and 15 cm above the
+    // table: the views alone cannot tell them apart; the prior can.
+    let low = Point3::new(0.35, -0.05, 0.02);
+    let high = Point3::new(0.45, 0.08, 0.15);
+    let mut rng = common::rng(77);
+    let cams = common::ring(&mut rng, 3, Point3::new(0.4, 0.0, 0.08));
+    let views: Vec<View> = cams
+        .iter()
+        .enumerate()
+        .map(|(i, cam)| {
+            let at = |p: &Point3<f64>| {
+                let px = cam.project(p).unwrap();
+                Candidate {
+                    u: px.x,
+                    v: px.y,
+                    probability: 0.8,
+                    wrist_angle: 0.0,
+                    depth: None,
+                }
+            };
+            View {
+                name: format!("v{i}"),
+                camera: *cam,
+                candidates: vec![at(&low), at(&high)],
+                background: 0.02,
+            }
+        })
+        .collect();
+    let best_with = |heights: Vec<f64>| {
+        let cfg = LocatorConfig {
+            table_z: Some(0.0),
+            height_prior: Some(HeightPrior::from_heights(heights)),
+            ..common::small_config()
+        };
+        let found = Locator::new(cfg).unwrap().locate(&views, None).unwrap();
+        found.hypotheses[0].position
+    };
+    let near = |p: Point3<f64>, q: &Point3<f64>| (p - q).norm() < 0.02;
+    // Training grasp points low on the table favour the low point, and
+    // ones high up the high point.
+    assert!(near(best_with(vec![0.01, 0.02, 0.025, 0.03]), &low));
+    assert!(near(best_with(vec![0.14, 0.15, 0.16]), &high));
+    // The floor keeps a height no training point came near possible.
+    let p = HeightPrior::from_heights(vec![0.02; 10]);
+    assert!(p.log_prior(0.5).is_finite() && p.log_prior(0.5) < p.log_prior(0.02));
+    // A prior needs the table it is relative to, and sound parameters.
+    let bad = |prior: HeightPrior, table_z: Option<f64>| {
+        let cfg = LocatorConfig {
+            table_z,
+            height_prior: Some(prior),
+            ..common::small_config()
+        };
+        Locator::new(cfg).err().expect("refused").to_string()
+    };
+    let e = bad(HeightPrior::from_heights(vec![0.02]), None);
+    assert!(e.contains("set table_z"), "{e}");
+    let e = bad(HeightPrior::from_heights(Vec::new()), Some(0.0));
+    assert!(e.contains("height_prior.heights"), "{e}");
+    let e = bad(HeightPrior::from_heights(vec![f64::NAN]), Some(0.0));
+    assert!(e.contains("non-finite"), "{e}");
+}

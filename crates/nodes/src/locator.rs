@@ -230,7 +230,12 @@ pub fn locate_request(
     }
     let mut lc = cfg.locator.clone();
     match cfg.grid {
-        Some(g) => lc.grid = g,
+        Some(g) => {
+            lc.grid = g;
+            if lc.table_z.is_none() && lc.height_prior.take().is_some() {
+                tracing::debug!("locator: a fixed grid without a table height: no height prior");
+            }
+        }
         None => {
             let robot = kinematics::RobotConfig::builtin(&req.robot)
                 .map(Robot::new)
@@ -326,7 +331,12 @@ pub fn run_locator(
     stop: &AtomicBool,
 ) -> Result<LocatorStats, NodeError> {
     let bad = |e: String| NodeError::Config(format!("locator node config: {e}"));
-    cfg.locator.validate().map_err(|e| bad(e.to_string()))?;
+    let mut checked = cfg.locator.clone();
+    if cfg.grid.is_none() {
+        // Each request's robot gives the table height (see locate_request).
+        checked.table_z = checked.table_z.or(Some(0.0));
+    }
+    checked.validate().map_err(|e| bad(e.to_string()))?;
     if let Some(g) = &cfg.grid {
         locate::Grid::new(g).map_err(|e| bad(e.to_string()))?;
     }

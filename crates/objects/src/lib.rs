@@ -321,3 +321,21 @@ impl ObjectModel {
         }
     }
 }
+
+/// Heights above the table of the grasp labels of `classes`, each sampled
+/// `per_class` times in a random resting pose (as the training scenes
+/// place them), metres. The data for the locator's height prior (Sec.
+/// 3.4's P(y_j = 1)): where on a table grasp points are found.
+pub fn grasp_heights(classes: &[ObjectClass], per_class: usize, seed: u64) -> Vec<f64> {
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut heights = Vec::new();
+    for class in classes {
+        for _ in 0..per_class {
+            let model = class.sample(&mut rng);
+            let pose = model.random_pose_on_table(&mut rng, 0.0, 0.0, 0.0);
+            heights.extend(model.grasps.iter().map(|g| (pose * g.centre()).z));
+        }
+    }
+    heights
+}

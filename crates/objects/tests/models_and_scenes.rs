@@ -363,3 +363,17 @@ fn a_closing_direction_is_judged_modulo_pi_and_across_a_round_axis() {
     );
     assert_eq!(rim.horizontal_closing_error(0.3), None);
 }
+
+#[test]
+fn grasp_heights_are_above_the_table_and_reproducible() {
+    let classes = [ObjectClass::Mug, ObjectClass::Pencil];
+    let h = objects::grasp_heights(&classes, 10, 3);
+    assert!(h.len() >= 20, "{} heights", h.len());
+    assert!(h.iter().all(|z| (0.0..0.4).contains(z)), "{h:?}");
+    // A pencil lies on the table, a mug's handle stands higher.
+    let pencils = objects::grasp_heights(&[ObjectClass::Pencil], 10, 3);
+    let mugs = objects::grasp_heights(&[ObjectClass::Mug], 10, 3);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(mean(&pencils) < mean(&mugs), "{pencils:?} vs {mugs:?}");
+    assert_eq!(h, objects::grasp_heights(&classes, 10, 3));
+}
