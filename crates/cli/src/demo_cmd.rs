@@ -678,10 +678,24 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     let mut sup = Supervisor::new(env)?;
     // A node that dies here has a reason that a restart will not fix (a
     // bad model path, an unreachable view): the demo stops and says so.
-    let node = |name: &str, args: Vec<String>| ProcessSpec {
-        name: name.into(),
-        args,
-        restart: false,
+    // Each node says when it has subscribed (a file), and no request goes
+    // out before: a message sent before a node subscribes is lost, and a
+    // node that starts slowly (the locator builds its height prior) would
+    // miss the first pick's requests.
+    let ready_dir = args.out.join("ready");
+    std::fs::create_dir_all(&ready_dir)
+        .with_context(|| format!("creating {}", ready_dir.display()))?;
+    let mut ready = Vec::new();
+    let mut node = |name: &str, mut args: Vec<String>| {
+        let file = ready_dir.join(format!("{name}.ready"));
+        let _ = std::fs::remove_file(&file);
+        args.extend(["--ready-file".into(), file.display().to_string()]);
+        ready.push((name.to_string(), file));
+        ProcessSpec {
+            name: name.into(),
+            args,
+            restart: false,
+        }
     };
     sup.start(node(
         "detector",
@@ -741,7 +755,13 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             format!("{},{},{}", put_away[0], put_away[1], put_away[2]),
         ]);
     }
-    sup.start(node("executive", executive))?;
+    sup.start(ProcessSpec {
+        name: "executive".into(),
+        args: executive,
+        restart: false,
+    })?;
+    wait_ready(&mut sup, &ready)?;
+    let _ = std::fs::remove_dir_all(&ready_dir);
 
     let lcm = Lcm::new(&url)?;
     let ch = robot.config().channels.clone();
@@ -978,6 +998,29 @@ fn run_trial(
         stages,
     })
 }
+
+/// Waits for every node's ready file, failing on a node that exits first or
+/// is not ready within [`NODE_READY_TIMEOUT_S`], naming it.
+fn wait_ready(sup: &mut Supervisor, ready: &[(String, std::path::PathBuf)]) -> Result<()> {
+    let deadline = Instant::now() + Duration::from_secs_f64(NODE_READY_TIMEOUT_S);
+    for (name, file) in ready {
+        while !file.exists() {
+            check_processes(sup)?;
+            if Instant::now() > deadline {
+                bail!(
+                    "the {name} node did not subscribe within {NODE_READY_TIMEOUT_S:.0} s \
+                     (no {}); its log is above, prefixed [{name}]",
+                    file.display()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    Ok(())
+}
+
+/// How long the nodes get to load their models and subscribe.
+const NODE_READY_TIMEOUT_S: f64 = 120.0;
 
 /// Fails when a process of the stack has exited, naming it.
 fn check_processes(sup: &mut Supervisor) -> Result<()> {
