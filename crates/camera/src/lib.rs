@@ -251,6 +251,15 @@ impl PinholeCamera {
         })
     }
 
+    /// The inverse of [`Self::horizontal_azimuth`]: the image angle (radians
+    /// from +u towards +v) at which the horizontal direction at `azimuth`
+    /// through `at` shows, or `None` when `at` is behind the camera.
+    pub fn horizontal_image_angle(&self, at: &Point3<f64>, azimuth: f64) -> Option<f64> {
+        let d = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0) * 0.01;
+        let (a, b) = (self.project(&(at - d))?, self.project(&(at + d))?);
+        Some((b.y - a.y).atan2(b.x - a.x))
+    }
+
     /// From the wire: a `camera_model_t` (as carried by `image_t` and
     /// `grasp_candidates_t`) and the image size it belongs to.
     pub fn from_lcm(model: &camera_model_t, width: i32, height: i32) -> Result<Self, CameraError> {
@@ -354,12 +363,7 @@ mod tests {
         ] {
             let cam = PinholeCamera::look_at(k, eye, at, Vector3::z()).unwrap();
             for azimuth in [0.0, 0.4, 1.2, 2.0, 3.0] {
-                let d = Vector3::new(f64::cos(azimuth), f64::sin(azimuth), 0.0) * 0.01;
-                let (a, b) = (
-                    cam.project(&(at - d)).unwrap(),
-                    cam.project(&(at + d)).unwrap(),
-                );
-                let image_angle = (b.y - a.y).atan2(b.x - a.x);
+                let image_angle = cam.horizontal_image_angle(&at, azimuth).unwrap();
                 let got = cam.horizontal_azimuth(&at, image_angle).unwrap();
                 assert!((0.0..PI).contains(&got), "{got}");
                 let off = (got - azimuth).rem_euclid(PI);

@@ -100,6 +100,10 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
     let opts = SceneOptions::default();
     let mut errors: BTreeMap<String, Vec<Score>> = BTreeMap::new();
     let mut failures: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    // The same prior for every scene: built once, as the node does.
+    let height_prior = args
+        .height_prior
+        .then(crate::node_cmd::training_height_prior);
     for k in 0..args.scenes {
         let seed = synth::image_seed(args.seed, k);
         let ls = labelled_scene(seed, &classes, &opts).context("building a scene")?;
@@ -158,9 +162,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
                 cell: 0.01,
             },
             table_z: Some(opts.table_height),
-            height_prior: args
-                .height_prior
-                .then(crate::node_cmd::training_height_prior),
+            height_prior: height_prior.clone(),
             top_k: args.top_k,
             correspondence: args
                 .correspondence

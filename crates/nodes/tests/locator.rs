@@ -21,18 +21,6 @@ const EYES: [[f64; 3]; 3] = [[0.0, -0.4, 0.55], [0.05, 0.45, 0.5], [0.7, 0.0, 0.
 /// azimuth; each view's candidate predicts it as that view sees it.
 const AZIMUTH: f64 = 0.4;
 
-/// The image angle at which `cam` sees the horizontal direction at
-/// [`AZIMUTH`] through the target.
-fn image_angle(cam: &PinholeCamera) -> f64 {
-    let d = Vector3::new(AZIMUTH.cos(), AZIMUTH.sin(), 0.0) * 0.01;
-    let t = Point3::from(TARGET);
-    let (a, b) = (
-        cam.project(&(t - d)).unwrap(),
-        cam.project(&(t + d)).unwrap(),
-    );
-    (b.y - a.y).atan2(b.x - a.x)
-}
-
 fn camera(eye: [f64; 3]) -> PinholeCamera {
     PinholeCamera::look_at(
         Intrinsics::from_fov(320, 240, 0.9),
@@ -60,7 +48,13 @@ fn candidates_from(eye: [f64; 3], utime: i64) -> grasp_candidates_t {
         depth: f64::NAN,
     };
     let candidates = vec![
-        cand(px.x, px.y, 0.9, image_angle(&cam)),
+        cand(
+            px.x,
+            px.y,
+            0.9,
+            cam.horizontal_image_angle(&Point3::from(TARGET), AZIMUTH)
+                .unwrap(),
+        ),
         cand(px.x + 60.0, px.y - 40.0, 0.3, -1.0),
     ];
     grasp_candidates_t {

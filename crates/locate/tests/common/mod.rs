@@ -80,17 +80,6 @@ pub fn ring(rng: &mut ChaCha8Rng, n: usize, target: Point3<f64>) -> Vec<PinholeC
 /// point; [`view`]'s true candidate predicts it in the image.
 pub const TRUE_AZIMUTH: f64 = 0.3;
 
-/// The image angle, radians modulo pi, at which `cam` sees the horizontal
-/// direction at `azimuth` through `at`.
-pub fn image_angle_of(cam: &PinholeCamera, at: &Point3<f64>, azimuth: f64) -> f64 {
-    let d = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0) * 0.01;
-    let (a, b) = (
-        cam.project(&(at - d)).unwrap(),
-        cam.project(&(at + d)).unwrap(),
-    );
-    (b.y - a.y).atan2(b.x - a.x)
-}
-
 pub fn view(
     rng: &mut ChaCha8Rng,
     name: &str,
@@ -101,7 +90,7 @@ pub fn view(
     stereo: bool,
 ) -> View {
     let px = cam.project(truth).expect("truth in front of the camera");
-    let wrist_angle = image_angle_of(cam, truth, TRUE_AZIMUTH);
+    let wrist_angle = cam.horizontal_image_angle(truth, TRUE_AZIMUTH).unwrap();
     let depth = stereo.then(|| cam.to_camera(truth).z);
     let mut candidates = vec![Candidate {
         u: px.x + rng.gen_range(-px_noise..=px_noise),
