@@ -46,7 +46,6 @@ fn root() -> PathBuf {
 }
 
 struct Programs {
-    _dir: tempfile::TempDir,
     detect_client: PathBuf,
     arm_driver: PathBuf,
 }
@@ -55,8 +54,11 @@ struct Programs {
 fn programs() -> &'static Programs {
     static P: OnceLock<Programs> = OnceLock::new();
     P.get_or_init(|| {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let gen = dir.path().join("gen");
+        // Not a TempDir: one in a static is never dropped, so each run left
+        // its build in /tmp. Here the next run replaces it.
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("lcm-interop");
+        let _ = std::fs::remove_dir_all(&dir);
+        let gen = dir.join("gen");
         std::fs::create_dir_all(&gen).unwrap();
         let lcm_files: Vec<PathBuf> = std::fs::read_dir(root().join("lcmtypes/stair"))
             .unwrap()
@@ -74,7 +76,7 @@ fn programs() -> &'static Programs {
             .map(str::to_string)
             .collect();
         let build = |name: &str| {
-            let exe = dir.path().join(name);
+            let exe = dir.join(name);
             run(Command::new("c++")
                 .args(["-std=c++17", "-Wall", "-Wextra", "-Werror", "-O1", "-g"])
                 .arg("-isystem")
@@ -88,7 +90,6 @@ fn programs() -> &'static Programs {
         Programs {
             detect_client: build("detect_client"),
             arm_driver: build("arm_driver"),
-            _dir: dir,
         }
     })
 }

@@ -13,7 +13,6 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 struct Built {
-    _dir: tempfile::TempDir,
     root: PathBuf,
     scene: scene::Scene,
     scene_file: PathBuf,
@@ -58,12 +57,16 @@ fn pkg_config(prefix: &Path) -> Vec<String> {
 fn built() -> &'static Built {
     static BUILT: OnceLock<Built> = OnceLock::new();
     BUILT.get_or_init(|| {
-        let dir = tempfile::tempdir().expect("tempdir");
+        // Not a TempDir: one in a static is never dropped, so each run left
+        // its 600 MB prefix in /tmp. Here the next run replaces it.
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ffi-interop");
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("creating the interop build directory");
         let ffi = Path::new(env!("CARGO_MANIFEST_DIR"));
         let root = ffi.parent().expect("workspace root").to_path_buf();
         let scene = scene::build();
-        let scene_file = scene::write(&scene, dir.path());
-        let prefix = dir.path().join("prefix");
+        let scene_file = scene::write(&scene, &dir);
+        let prefix = dir.join("prefix");
         // This run's own libstair (built by `cargo test` for this package).
         run(Command::new("bash")
             .arg(ffi.join("install.sh"))
@@ -73,7 +76,7 @@ fn built() -> &'static Built {
             .arg(artifact_dir()));
         let flags = pkg_config(&prefix);
         let rpath = format!("-Wl,-rpath,{}", prefix.join("lib").display());
-        let c_exe = dir.path().join("detect_locate_c");
+        let c_exe = dir.join("detect_locate_c");
         run(Command::new("cc")
             .args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-g", "-O1"])
             .arg(root.join("tests/ffi/detect_locate.c"))
@@ -81,7 +84,7 @@ fn built() -> &'static Built {
             .arg(&c_exe)
             .args(&flags)
             .arg(&rpath));
-        let cpp_exe = dir.path().join("detect_locate_cpp");
+        let cpp_exe = dir.join("detect_locate_cpp");
         run(Command::new("c++")
             .args(["-std=c++17", "-Wall", "-Wextra", "-Werror", "-g", "-O1"])
             .arg(root.join("tests/ffi/detect_locate.cpp"))
@@ -90,7 +93,6 @@ fn built() -> &'static Built {
             .args(&flags)
             .arg(&rpath));
         Built {
-            _dir: dir,
             root,
             scene,
             scene_file,

@@ -15,6 +15,22 @@ fn missing(tool: &str, why: &str) -> String {
     format!("the interop tests need `{tool}`, which {why}; install it with: {INSTALL_HINT}{extra}")
 }
 
+/// `parent/name`, emptied and created: the build directory of a test binary
+/// that builds its helper programs once and keeps them in a `static`. A
+/// `TempDir` there is never dropped (statics are not), so every run used to
+/// leave its build in /tmp; under the target directory there is one copy per
+/// test binary, replaced by its next run.
+pub fn fresh_dir(parent: &Path, name: &str) -> Result<PathBuf, String> {
+    let dir = parent.join(name);
+    match std::fs::remove_dir_all(&dir) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(format!("emptying {}: {e}", dir.display())),
+    }
+    std::fs::create_dir_all(&dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    Ok(dir)
+}
+
 /// Check that `tool` runs (`tool args...` exits successfully).
 pub fn require(tool: &str, args: &[&str]) -> Result<(), String> {
     match Command::new(tool).args(args).output() {

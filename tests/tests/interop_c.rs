@@ -11,7 +11,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 struct Dumper {
-    dir: tempfile::TempDir,
+    dir: PathBuf,
     exe: PathBuf,
 }
 
@@ -27,11 +27,8 @@ fn dumper() -> &'static Dumper {
 fn build() -> Result<Dumper, String> {
     tools::require("gcc", &["--version"])?;
     let flags = tools::lcm_c_flags()?;
-    let dir = tempfile::Builder::new()
-        .prefix("stair-interop-c-")
-        .tempdir()
-        .map_err(|e| format!("creating a temporary directory: {e}"))?;
-    let gen = dir.path().join("gen");
+    let dir = tools::fresh_dir(Path::new(env!("CARGO_TARGET_TMPDIR")), "interop-c")?;
+    let gen = dir.join("gen");
     std::fs::create_dir(&gen).map_err(|e| format!("creating {}: {e}", gen.display()))?;
     let g = gen.to_str().ok_or("temporary path is not UTF-8")?;
     tools::lcm_gen(
@@ -39,10 +36,10 @@ fn build() -> Result<Dumper, String> {
         schemas::lcm_files(),
     )?;
 
-    let source = dir.path().join("dumper.c");
+    let source = dir.join("dumper.c");
     std::fs::write(&source, c_dumper::emit(schemas::schema()))
         .map_err(|e| format!("writing {}: {e}", source.display()))?;
-    let exe = dir.path().join("dumper");
+    let exe = dir.join("dumper");
     let mut gcc = Command::new("gcc");
     gcc.args(["-std=gnu99", "-O1", "-g", "-o"])
         .arg(&exe)
@@ -52,12 +49,8 @@ fn build() -> Result<Dumper, String> {
         .args(tools::files_with_suffix(&gen, ".c")?)
         .args(&flags)
         .arg("-lm");
-    tools::run(&mut gcc).map_err(|e| {
-        format!(
-            "compiling the C dumper (kept in {}): {e}",
-            dir.path().display()
-        )
-    })?;
+    tools::run(&mut gcc)
+        .map_err(|e| format!("compiling the C dumper (kept in {}): {e}", dir.display()))?;
     Ok(Dumper { dir, exe })
 }
 
@@ -83,7 +76,7 @@ fn check_package(package: &str) {
     assert!(!types.is_empty(), "no types in package {package}");
     let work = tempfile::Builder::new()
         .prefix("stair-interop-c-cases-")
-        .tempdir_in(dumper().dir.path())
+        .tempdir_in(&dumper().dir)
         .expect("a temporary directory");
     interop::check_all("C", &types, |cases| {
         cases.iter().map(|c| run_case(work.path(), c)).collect()

@@ -48,7 +48,7 @@ fn only_the_int64_length_type_is_left_out() {
 }
 
 struct Dumper {
-    dir: tempfile::TempDir,
+    dir: PathBuf,
     classpath: String,
 }
 
@@ -65,12 +65,9 @@ fn build() -> Result<Dumper, String> {
     tools::require("javac", &["-version"])?;
     tools::require("java", &["-version"])?;
     let jar = tools::lcm_jar()?;
-    let dir = tempfile::Builder::new()
-        .prefix("stair-interop-java-")
-        .tempdir()
-        .map_err(|e| format!("creating a temporary directory: {e}"))?;
-    let gen = dir.path().join("gen");
-    let classes = dir.path().join("classes");
+    let dir = tools::fresh_dir(Path::new(env!("CARGO_TARGET_TMPDIR")), "interop-java")?;
+    let gen = dir.join("gen");
+    let classes = dir.join("classes");
     for d in [&gen, &classes] {
         std::fs::create_dir(d).map_err(|e| format!("creating {}: {e}", d.display()))?;
     }
@@ -101,12 +98,8 @@ fn build() -> Result<Dumper, String> {
         .arg("-cp")
         .arg(&jar)
         .args(tools::files_with_suffix(&gen, ".java")?);
-    tools::run(&mut javac).map_err(|e| {
-        format!(
-            "compiling the Java dumper (kept in {}): {e}",
-            dir.path().display()
-        )
-    })?;
+    tools::run(&mut javac)
+        .map_err(|e| format!("compiling the Java dumper (kept in {}): {e}", dir.display()))?;
     let classpath = format!("{}:{}", classes.display(), jar.display());
     Ok(Dumper { dir, classpath })
 }
@@ -131,7 +124,6 @@ fn run_batch(cases: &[Case]) -> Vec<Result<Foreign, String>> {
     let d = dumper();
     let work = d
         .dir
-        .path()
         .join(format!("batch{}", BATCH.fetch_add(1, Ordering::Relaxed)));
     std::fs::create_dir(&work).expect("a batch directory");
     let path = |case: &Case, ext: &str| -> PathBuf { work.join(format!("{}.{ext}", case.id())) };
