@@ -83,6 +83,19 @@ fn check_pick(t: &Value) {
     }
     if let Some(e) = t["grasp_error_m"].as_f64() {
         assert!(e.is_finite() && e >= 0.0, "{t}");
+        // Which way the error lies: the offset whose length it is.
+        let offset: Vec<f64> = t["grasp_offset_m"]
+            .as_array()
+            .unwrap_or_else(|| panic!("an error without an offset: {t}"))
+            .iter()
+            .map(|c| c.as_f64().expect("metres"))
+            .collect();
+        assert_eq!(offset.len(), 3, "{t}");
+        let norm = offset.iter().map(|c| c * c).sum::<f64>().sqrt();
+        assert!(
+            (norm - e).abs() < 1e-9,
+            "offset {offset:?} is not {e} m long: {t}"
+        );
     }
     // Success is the simulator's judgement over the hold, so the report's
     // "lifted" is never true of a pick the executive saw fail to hold.

@@ -15,7 +15,7 @@ use lcmtypes::stair::{
     arm_status_t, grasp_hypotheses_t, locate_request_t, pick_request_t, pick_result_t,
     plan_request_t, plan_result_t, sim_ground_truth_t,
 };
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use nodes::executive::{ExecutiveConfig, GraspChoice, StackChannels};
 use objects::GraspLabel;
 use serde_json::json;
@@ -232,6 +232,9 @@ struct Trial {
     /// Distance from the attempted grasp point to the nearest labelled
     /// grasp segment, metres (None when no grasp was attempted).
     error: Option<f64>,
+    /// The attempted grasp point less the nearest labelled point, base
+    /// frame, metres: which way the error lies (z: too high or too low).
+    offset: Option<Vector3<f64>>,
     /// How far the attempted closing direction is from that label's,
     /// radians (None without a grasp, or where the label closes vertically).
     closing_error: Option<f64>,
@@ -451,14 +454,15 @@ fn outcome_name(o: i8) -> &'static str {
     }
 }
 
-fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+/// `p` less the point of the segment `a`-`b` nearest to it.
+fn offset_from_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> Vector3<f64> {
     let ab = b - a;
     let t = if ab.norm_squared() > 0.0 {
         ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
     } else {
         0.0
     };
-    (p - (a + ab * t)).norm()
+    p - (a + ab * t)
 }
 
 fn object_for_trial(args: &DemoArgs, k: usize) -> String {
@@ -961,7 +965,8 @@ fn run_trial(
         }
         _ => None,
     };
-    let error = nearest.map(|(d, _, _)| d);
+    let offset = nearest.map(|(d, _, _)| d);
+    let error = offset.map(|d| d.norm());
     let closing_error = nearest.and_then(|(_, _, c)| c);
     let nearest = nearest.map(|(d, i, _)| (d, i));
     // In a rack the row goes to the item the pick was for: the one lifted,
@@ -990,6 +995,7 @@ fn run_trial(
         outcome,
         message,
         error,
+        offset,
         closing_error,
         lifted,
         rise,
@@ -1056,7 +1062,7 @@ fn label_error(
     labels: &[Vec<GraspLabel>],
     poses: &[Option<Isometry3<f64>>],
     point: &Point3<f64>,
-) -> Option<(f64, usize, GraspLabel)> {
+) -> Option<(Vector3<f64>, usize, GraspLabel)> {
     labels
         .iter()
         .zip(poses)
@@ -1065,10 +1071,10 @@ fn label_error(
         .flat_map(|(i, l, pose)| {
             l.iter().map(move |g| {
                 let placed = g.transformed(&pose);
-                (distance_to_segment(point, &placed.a, &placed.b), i, placed)
+                (offset_from_segment(point, &placed.a, &placed.b), i, placed)
             })
         })
-        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .min_by(|a, b| a.0.norm().total_cmp(&b.0.norm()))
 }
 
 fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
@@ -1118,6 +1124,7 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
             json!({
                 "object": t.object, "seed": t.seed, "outcome": outcome_name(t.outcome),
                 "message": t.message, "grasp_error_m": t.error,
+                "grasp_offset_m": t.offset.map(|d| [d.x, d.y, d.z]),
                 "closing_error_deg": t.closing_error.map(f64::to_degrees),
                 "sim_lifted": t.lifted,
                 "object_rise_m": t.rise, "picked": t.picked,

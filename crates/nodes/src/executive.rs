@@ -155,12 +155,16 @@ pub struct ExecutiveStats {
 pub struct StepFailure {
     pub outcome: i8,
     pub message: String,
+    /// Whether the next hypothesis may still work: an empty hand, or a
+    /// transit stopped by something in the way, not a fault or a timeout.
+    pub retryable: bool,
 }
 
 fn fail(outcome: i8, message: impl Into<String>) -> StepFailure {
     StepFailure {
         outcome,
         message: message.into(),
+        retryable: outcome == pick_result_t::OUTCOME_SLIPPED,
     }
 }
 
@@ -593,13 +597,26 @@ impl<'a> Executive<'a> {
             if s.plan_id != plan_id {
                 return Ok(false);
             }
-            Ok(s.state == arm_status_t::STATE_DONE
-                || (guard == Guard::StopOnContact && contact.blocked(s)))
+            Ok(s.state == arm_status_t::STATE_DONE || (guard != Guard::Off && contact.blocked(s)))
         })?;
         if ended.state != arm_status_t::STATE_DONE {
-            return self.stop_on_contact(t, &ended, contact.worst, what);
+            let (stopped, short_by) = self.stop_on_contact(t, &ended, contact.worst, what)?;
+            if guard == Guard::FailOnContact {
+                return Err(StepFailure {
+                    retryable: true,
+                    ..fail(
+                        pick_result_t::OUTCOME_PLANNING_FAILED,
+                        format!(
+                            "{what}: the arm met something its plan did not know of (the \
+                             object itself, most likely) {short_by} short of the end; it \
+                             stopped there"
+                        ),
+                    )
+                });
+            }
+            return Ok(stopped);
         }
-        if guard == Guard::StopOnContact {
+        if guard != Guard::Off {
             tracing::debug!(
                 "executive: {what}: free, at most {:.3} rad behind the command",
                 contact.worst
@@ -633,17 +650,29 @@ impl<'a> Executive<'a> {
     }
 
     /// A guarded move met something: the arm is held where it is, before
-    /// the driver's following-error limit faults it, and the move counts as
-    /// done there (the hand closes on whatever stopped it).
+    /// the driver's following-error limit faults it. Returns the status
+    /// once it is held and how far short of the move's end the hand is.
     fn stop_on_contact(
         &mut self,
         mut t: joint_trajectory_t,
         at: &arm_status_t,
         lag: f64,
         what: &str,
-    ) -> Result<arm_status_t, StepFailure> {
+    ) -> Result<(arm_status_t, String), StepFailure> {
+        // How far short of the move's end the hand stopped: fingers on top
+        // of the object stop it centimetres above the planned grasp.
+        let short_by = t.points.last().and_then(|end| {
+            let goal = self.robot.tool_pose(&end.positions).ok()?;
+            let here = self.robot.tool_pose(&at.positions).ok()?;
+            Some((goal.translation.vector - here.translation.vector).norm())
+        });
+        let short_by = short_by.map_or_else(
+            || "an unknown distance".to_string(),
+            |d| format!("{:.1} cm", d * 100.0),
+        );
         tracing::info!(
-            "executive: {what}: contact, a joint is {lag:.3} rad behind its command; stopping there"
+            "executive: {what}: contact, a joint is {lag:.3} rad behind its command; stopping \
+             there, {short_by} short of the end"
         );
         // Pressed against a limit, a joint may read a hair beyond it, and a
         // driver refuses a point outside the limits.
@@ -662,10 +691,11 @@ impl<'a> Executive<'a> {
         t.points = vec![hold(0.0), hold(HOLD_DURATION_S)];
         t.num_points = 2;
         let (plan_id, timeout) = self.send_trajectory(&mut t)?;
-        self.wait_status(timeout, what, |s| {
+        let held = self.wait_status(timeout, what, |s| {
             fault_in(s, plan_id, what)?;
             Ok(s.plan_id == plan_id && s.state == arm_status_t::STATE_DONE)
-        })
+        })?;
+        Ok((held, short_by))
     }
 
     /// Waits after a trajectory's time is up until the arm has caught up
@@ -890,11 +920,13 @@ impl<'a> Executive<'a> {
     /// Grasp, lift and hold with a planned result; Ok(opening held) or why not.
     fn execute(&mut self, plan: &plan_result_t) -> Result<f64, StepFailure> {
         self.gripper(plan.opening, "opening the hand")?;
+        // Guarded too: the object is not in the planner's world, and a hand
+        // swept into it faults the arm; stopped, the next hypothesis can try.
         self.publish_trajectory(
             plan.transit.clone(),
             "moving to the pre-grasp pose",
             PlanStart::LeadIn,
-            Guard::Off,
+            Guard::FailOnContact,
         )?;
         self.publish_trajectory(
             plan.approach.clone(),
@@ -1111,7 +1143,7 @@ impl<'a> Executive<'a> {
             *grasp = plan.grasp.clone();
             match self.execute(&plan) {
                 Ok(o) => return Ok(o),
-                Err(f) if f.outcome == pick_result_t::OUTCOME_SLIPPED => {
+                Err(f) if f.retryable => {
                     tracing::info!(
                         "executive: attempt {attempt} failed ({}); trying the next hypothesis",
                         f.message
@@ -1195,17 +1227,39 @@ enum PlanStart {
 enum Guard {
     /// Run to the end (a fault if blocked for long: the driver's limit).
     Off,
-    /// Stop where a joint falls [`CONTACT_LAG_RAD`] behind its command for
-    /// [`CONTACT_TIME_S`]: the approach, where the hand meeting the object
-    /// early is expected, not an error.
+    /// Stop where a joint falls behind its command by more than
+    /// [`contact_lag_limit`] for [`CONTACT_TIME_S`]: the approach, where the
+    /// hand meeting the object early is expected, not an error.
     StopOnContact,
+    /// Stop in the same way, and fail the move: the transit, which should
+    /// meet nothing.
+    FailOnContact,
 }
 
-/// Lag behind the command that means the arm is blocked, radians: above
-/// what a free approach lags (in 20 simulated demo picks mostly under
-/// 0.02 rad, at most 0.067), well below the drivers' following-error fault
-/// (0.25 rad).
+/// Lag behind the command that means the arm is blocked, radians, for a
+/// joint commanded to stand still: above what a free approach lags (in 20
+/// simulated demo picks mostly under 0.02 rad, at most 0.067), well below
+/// the drivers' following-error fault (0.25 rad).
 const CONTACT_LAG_RAD: f64 = 0.08;
+/// Extra lag allowed per rad/s of commanded joint speed, seconds. Under
+/// position control a joint trails a moving command by about its speed
+/// times 0.08 s (STAIR 1's wrist rotation, the laggiest joint, in the
+/// simulator: 0.019 rad at 0.22 rad/s, 0.073 at 0.9), so a fast free
+/// transit lags more than a slow approach: 0.084-0.099 rad in 20 demo
+/// picks, which a fixed 0.08 rad took for contact in 17 of them.
+const CONTACT_LAG_PER_SPEED_S: f64 = 0.12;
+/// The limit never goes above this, radians: below the following-error
+/// fault, so that a blocked fast move is stopped before the driver faults.
+const CONTACT_LAG_MAX_RAD: f64 = 0.2;
+/// How long a joint's commanded speed still counts after it drops,
+/// seconds: the lag built up while moving fast takes this long to go.
+const CONTACT_SPEED_MEMORY_S: f64 = 0.2;
+
+/// The lag that means a joint commanded at `speed` rad/s (the larger of
+/// now and [`CONTACT_SPEED_MEMORY_S`] ago) is blocked, radians.
+fn contact_lag_limit(speed: f64) -> f64 {
+    (CONTACT_LAG_RAD + CONTACT_LAG_PER_SPEED_S * speed.abs()).min(CONTACT_LAG_MAX_RAD)
+}
 /// Robot time the lag must last, seconds (two or three status messages).
 const CONTACT_TIME_S: f64 = 0.04;
 /// Length of the trajectory that holds the arm where contact stopped it.
@@ -1243,20 +1297,23 @@ impl ContactWatch {
         // The first status of the motion marks its start (within one status
         // period, which at approach speeds is far below the threshold).
         let t0 = *self.started.get_or_insert(s.utime);
-        let (commanded, _) = kinematics::motion::hermite_sample(
-            &self.times,
-            &self.positions,
-            &self.velocities,
-            (s.utime - t0) as f64 * 1e-6,
-        );
-        let lag = s
-            .positions
-            .iter()
-            .zip(&commanded)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        self.worst = self.worst.max(lag);
-        if lag <= CONTACT_LAG_RAD {
+        let at = (s.utime - t0) as f64 * 1e-6;
+        let sample = |t: f64| {
+            kinematics::motion::hermite_sample(&self.times, &self.positions, &self.velocities, t)
+        };
+        let (commanded, speed_now) = sample(at);
+        let (_, speed_before) = sample((at - CONTACT_SPEED_MEMORY_S).max(0.0));
+        let mut over = false;
+        for (j, (q, c)) in s.positions.iter().zip(&commanded).enumerate() {
+            let lag = (q - c).abs();
+            self.worst = self.worst.max(lag);
+            let speed = speed_now
+                .get(j)
+                .map_or(0.0, |v| v.abs())
+                .max(speed_before.get(j).map_or(0.0, |v| v.abs()));
+            over |= lag > contact_lag_limit(speed);
+        }
+        if !over {
             self.lagging_since = None;
             return false;
         }
@@ -1533,12 +1590,16 @@ fn now_utime() -> i64 {
 mod tests {
     use super::*;
 
-    /// Runs a slow approach-like move (0.3 rad on every joint in 2 s) on a
-    /// simulated STAIR 1 with `seized` joint frozen, feeding each 20 ms
-    /// status to a [`ContactWatch`]; returns the robot time at which the
-    /// watch saw the arm blocked (if it did), the arm's state then, and the
-    /// largest lag seen.
-    fn watch_a_move(seized: Option<usize>) -> (Option<f64>, i8, f64) {
+    /// Runs a move of `deltas[j]` rad on joint j in `duration` s (0.3 in 2 s
+    /// is approach-like) on a simulated STAIR 1 with `seized` joint frozen,
+    /// feeding each 20 ms status to a [`ContactWatch`]; returns the robot
+    /// time at which the watch saw the arm blocked (if it did), the arm's
+    /// state then, and the largest lag seen.
+    fn watch_a_move(
+        seized: Option<usize>,
+        deltas: &[f64],
+        duration: f64,
+    ) -> (Option<f64>, i8, f64) {
         let robot = Robot::load("stair1").unwrap();
         let mut arm = sim::Sim::new(
             robot.clone(),
@@ -1550,15 +1611,15 @@ mod tests {
         )
         .unwrap();
         let from = arm.joint_positions();
-        let to: Vec<f64> = from.iter().map(|q| q - 0.3).collect();
-        let t = sim::trajectory::straight_line(&robot, 7, 0, &from, &to, 2.0, 41);
+        let to: Vec<f64> = from.iter().zip(deltas).map(|(q, d)| q - d).collect();
+        let t = sim::trajectory::straight_line(&robot, 7, 0, &from, &to, duration, 41);
         if let Some(j) = seized {
             arm.freeze_joint(j).unwrap();
         }
         arm.command_trajectory(&t).unwrap();
         let mut watch = ContactWatch::new(&t);
         let start = arm.time();
-        while arm.time() - start < 2.5 {
+        while arm.time() - start < duration + 0.5 {
             arm.run_for(0.02);
             let s = arm.status();
             if watch.blocked(&s) {
@@ -1570,7 +1631,7 @@ mod tests {
 
     #[test]
     fn a_free_approach_runs_to_its_end_and_a_blocked_one_stops_before_the_fault() {
-        let (stopped, state, worst) = watch_a_move(None);
+        let (stopped, state, worst) = watch_a_move(None, &[0.3; 5], 2.0);
         eprintln!("free: largest lag {worst:.4} rad");
         assert_eq!(stopped, None, "a free move is never taken for contact");
         assert_eq!(state, arm_status_t::STATE_DONE);
@@ -1581,7 +1642,7 @@ mod tests {
         // The shoulder seized, as if the hand had met the object: the watch
         // says so while the arm is still moving, before the simulated
         // driver's following-error fault would stop it.
-        let (stopped, state, worst) = watch_a_move(Some(1));
+        let (stopped, state, worst) = watch_a_move(Some(1), &[0.3; 5], 2.0);
         let at = stopped.expect("a blocked arm is noticed");
         eprintln!("seized shoulder: stopped at {at:.2} s, lag {worst:.3} rad");
         assert_eq!(state, arm_status_t::STATE_MOVING, "noticed at {at:.2} s");
@@ -1589,6 +1650,32 @@ mod tests {
             worst > CONTACT_LAG_RAD && worst < sim::sim::FOLLOWING_ERROR,
             "{worst}"
         );
+    }
+
+    #[test]
+    fn a_fast_free_transit_is_not_taken_for_contact_and_a_blocked_one_stops_before_the_fault() {
+        // Transit speeds: up to 1.1 rad/s on the arm's joints and 1.9 on the
+        // wrist rotation (their limits: 1.2 and 2.0).
+        let fast = [0.6, 0.6, 0.6, 0.6, 1.0];
+        let (stopped, state, worst) = watch_a_move(None, &fast, 0.8);
+        eprintln!("fast free move: largest lag {worst:.4} rad");
+        // A fixed limit would have stopped this free move.
+        assert!(
+            worst > CONTACT_LAG_RAD,
+            "{worst}: not a fast enough move to test with"
+        );
+        assert_eq!(stopped, None, "a fast free move is never taken for contact");
+        assert_eq!(state, arm_status_t::STATE_DONE);
+        let (stopped, state, worst) = watch_a_move(Some(4), &fast, 0.8);
+        let at = stopped.expect("a blocked fast move is noticed");
+        eprintln!("seized wrist rotation, fast: stopped at {at:.2} s, lag {worst:.3} rad");
+        // Still moving: noticed within the time the driver allows a
+        // following error before it faults.
+        assert_eq!(state, arm_status_t::STATE_MOVING, "noticed at {at:.2} s");
+        // The limit grows with the commanded speed, capped below the fault.
+        assert_eq!(contact_lag_limit(0.0), CONTACT_LAG_RAD);
+        assert!(contact_lag_limit(-1.0) > contact_lag_limit(0.5));
+        assert!(contact_lag_limit(10.0) < sim::sim::FOLLOWING_ERROR);
     }
 
     #[test]

@@ -233,6 +233,25 @@ pub fn plan_request(planners: &mut Planners, req: &plan_request_t) -> plan_resul
                 let utime = now_utime();
                 let id = req.request_id.saturating_mul(10);
                 let name = robot.name();
+                let hand = &plan.grasp.target;
+                let closing = hand
+                    .closing
+                    .map_or(f64::NAN, |c| c.y.atan2(c.x).to_degrees());
+                tracing::debug!(
+                    "planner node: request {}: hypothesis {i}: {} approach, grasp centre \
+                     ({:.3}, {:.3}, {:.3}) for the point ({:.3}, {:.3}, {:.3}), closing along \
+                     azimuth {closing:.0} degrees ({:.0} asked), opening {:.1} mm",
+                    req.request_id,
+                    plan.grasp.kind.name(),
+                    hand.position.x,
+                    hand.position.y,
+                    hand.position.z,
+                    point.x,
+                    point.y,
+                    point.z,
+                    h.wrist_angle.to_degrees(),
+                    plan.opening * 1e3
+                );
                 return plan_result_t {
                     utime,
                     request_id: req.request_id,
