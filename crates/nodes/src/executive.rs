@@ -1089,6 +1089,39 @@ impl<'a> Executive<'a> {
         Ok(ordered.into_iter().map(|(h, _)| h).collect())
     }
 
+    /// Before a retry: new views and hypotheses, since a failed attempt
+    /// often pushes the object, so that the old ones point where it was.
+    /// Of those, the ones not where an attempt already failed
+    /// ([`not_tried`]); the old `remaining` ones if the second look finds
+    /// none.
+    fn look_again(
+        &mut self,
+        request_id: i64,
+        remaining: Vec<grasp_hypothesis_t>,
+        tried: &[[f64; 3]],
+    ) -> Result<Vec<grasp_hypothesis_t>, StepFailure> {
+        // Out of the fixed camera's view, and the way the first look began.
+        self.go_home("returning home to look again")?;
+        let views = self.collect_views()?;
+        let fresh = not_tried(self.locate(request_id, &views)?, tried);
+        if fresh.is_empty() {
+            tracing::info!(
+                "executive: looking again found no new grasp point; trying the next of the first \
+                 look's"
+            );
+            return Ok(remaining);
+        }
+        tracing::info!(
+            "executive: looking again: {} hypotheses away from the failed grasps, best at \
+             ({:.3}, {:.3}, {:.3})",
+            fresh.len(),
+            fresh[0].position[0],
+            fresh[0].position[1],
+            fresh[0].position[2]
+        );
+        self.ordered(fresh)
+    }
+
     fn pick(
         &mut self,
         request: &pick_request_t,
@@ -1121,7 +1154,11 @@ impl<'a> Executive<'a> {
         }
         let mut remaining = self.ordered(hypotheses)?;
         let mut last_failure = None;
+        let mut tried: Vec<[f64; 3]> = Vec::new();
         for attempt in 0..=self.cfg.retries {
+            if attempt > 0 {
+                remaining = self.look_again(request.request_id, remaining, &tried)?;
+            }
             if remaining.is_empty() {
                 break;
             }
@@ -1141,13 +1178,16 @@ impl<'a> Executive<'a> {
                 _ => return Err(fail(pick_result_t::OUTCOME_PLANNING_FAILED, plan.message)),
             }
             *grasp = plan.grasp.clone();
+            tried.push(plan.grasp.position);
             match self.execute(&plan) {
                 Ok(o) => return Ok(o),
                 Err(f) if f.retryable => {
-                    tracing::info!(
-                        "executive: attempt {attempt} failed ({}); trying the next hypothesis",
-                        f.message
-                    );
+                    let next = if attempt < self.cfg.retries {
+                        "; looking again for the next hypothesis"
+                    } else {
+                        ""
+                    };
+                    tracing::info!("executive: attempt {attempt} failed ({}){next}", f.message);
                     let chosen = plan.chosen.max(0) as usize;
                     remaining.drain(..=chosen.min(remaining.len() - 1));
                     last_failure = Some(f);
@@ -1164,6 +1204,30 @@ impl<'a> Executive<'a> {
             )
         }))
     }
+}
+
+/// How near a failed grasp point a new hypothesis must lie to count as the
+/// same grasp, metres: within the locator's cell (1 cm) and its
+/// non-maximum suppression, a second look at an unmoved object gives the
+/// failed point back.
+const SAME_GRASP_M: f64 = 0.015;
+
+/// `hypotheses` without those within [`SAME_GRASP_M`] of a `tried` point,
+/// in their order.
+fn not_tried(hypotheses: Vec<grasp_hypothesis_t>, tried: &[[f64; 3]]) -> Vec<grasp_hypothesis_t> {
+    hypotheses
+        .into_iter()
+        .filter(|h| {
+            tried.iter().all(|t| {
+                let d2: f64 = t
+                    .iter()
+                    .zip(&h.position)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum();
+                d2 > SAME_GRASP_M * SAME_GRASP_M
+            })
+        })
+        .collect()
 }
 
 /// The joint configuration that holds the grasp centre at `p` with the
@@ -1676,6 +1740,31 @@ mod tests {
         assert_eq!(contact_lag_limit(0.0), CONTACT_LAG_RAD);
         assert!(contact_lag_limit(-1.0) > contact_lag_limit(0.5));
         assert!(contact_lag_limit(10.0) < sim::sim::FOLLOWING_ERROR);
+    }
+
+    #[test]
+    fn a_second_look_skips_the_grasps_already_tried_and_keeps_the_order() {
+        let at = |x: f64, y: f64, z: f64| grasp_hypothesis_t {
+            position: [x, y, z],
+            ..empty_hypothesis()
+        };
+        let fresh = vec![
+            at(0.30, 0.00, 0.02),  // the failed grasp, found again
+            at(0.30, 0.012, 0.02), // within 1.5 cm of it
+            at(0.25, 0.05, 0.02),
+            at(0.30, 0.00, 0.04), // 2 cm above it: another grasp
+            at(0.20, -0.05, 0.03),
+        ];
+        let tried = [[0.30, 0.0, 0.02], [0.20, -0.05, 0.03]];
+        let positions = |hs: Vec<grasp_hypothesis_t>| -> Vec<[f64; 3]> {
+            hs.iter().map(|h| h.position).collect()
+        };
+        assert_eq!(
+            positions(not_tried(fresh.clone(), &tried)),
+            [[0.25, 0.05, 0.02], [0.30, 0.00, 0.04]]
+        );
+        assert_eq!(positions(not_tried(fresh.clone(), &[])), positions(fresh));
+        assert!(not_tried(Vec::new(), &tried).is_empty());
     }
 
     #[test]
