@@ -1,6 +1,8 @@
 //! `stair plan`: a reachable grasp in the dishwasher rack prints the
 //! trajectory summary and writes a picture of the path; an unreachable one
-//! and a malformed one are refused with the reason.
+//! and a malformed one are refused with the reason. Also the scripted pick's
+//! planning (`stair sim --pick`): when no placement of the object gives the
+//! arm a grasp, the error says which object, scene and robot.
 
 use std::process::{Command, Output};
 
@@ -104,4 +106,30 @@ fn unreachable_and_malformed_grasps_are_refused_with_the_reason() {
         stderr.contains("--grasp \"0.5,0.1\"") && stderr.contains("expected 3 or 4"),
         "{stderr}"
     );
+}
+
+#[test]
+fn a_scripted_pick_no_placement_can_reach_names_the_object_scene_and_robot() {
+    // The Katana cannot reach a book's overhanging edge anywhere it is put
+    // (sim/tests/grasps.rs, KNOWN_FAILURES).
+    let out = Command::new(env!("CARGO_BIN_EXE_stair"))
+        .args([
+            "sim", "--robot", "stair1", "--object", "book", "--scene", "boxes",
+        ])
+        .args(["--seed", "0", "--pick", "--hold", "1"])
+        .env("RUST_LIB_BACKTRACE", "0")
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("running stair sim --pick");
+    let err = text(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains(
+            "no placement of the book in the boxes scene gives stair1 a grasp it can reach"
+        ),
+        "{err}"
+    );
+    // The reason of the last placement tried, not only the summary.
+    assert!(err.contains("inverse kinematics"), "{err}");
+    assert!(out.stdout.is_empty(), "no report for a pick never made");
 }

@@ -165,7 +165,16 @@ fn run_pick(a: &SimArgs) -> Result<()> {
         hold: a.hold,
         ..PickOptions::default()
     };
-    let (mut sim, _) = pick::placed_for_pick(&robot, &options, &pick_options)?;
+    let (mut sim, _) =
+        pick::placed_for_pick(&robot, &options, &pick_options).with_context(|| {
+            format!(
+                "no placement of the {} in the {} scene gives {} a grasp it can reach \
+                 (the last one tried says why)",
+                a.object,
+                a.scene,
+                robot.name()
+            )
+        })?;
     let view = View {
         width: 320,
         height: 240,
