@@ -1218,14 +1218,10 @@ fn not_tried(hypotheses: Vec<grasp_hypothesis_t>, tried: &[[f64; 3]]) -> Vec<gra
     hypotheses
         .into_iter()
         .filter(|h| {
-            tried.iter().all(|t| {
-                let d2: f64 = t
-                    .iter()
-                    .zip(&h.position)
-                    .map(|(a, b)| (a - b).powi(2))
-                    .sum();
-                d2 > SAME_GRASP_M * SAME_GRASP_M
-            })
+            let at = Point3::from(h.position);
+            tried
+                .iter()
+                .all(|t| nalgebra::distance(&at, &Point3::from(*t)) > SAME_GRASP_M)
         })
         .collect()
 }
