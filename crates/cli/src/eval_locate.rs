@@ -92,11 +92,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
     }
     let mut ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).expect("valid patch");
     let models = learn::ModelSet::load(&args.model, &detector::model_layout(&ex))?;
-    let classes: Vec<objects::ObjectClass> = objects::ObjectClass::ALL
-        .iter()
-        .copied()
-        .filter(|c| c.is_training())
-        .collect();
+    let classes = objects::ObjectClass::TRAINING;
     let opts = SceneOptions::default();
     let mut errors: BTreeMap<String, Vec<Score>> = BTreeMap::new();
     let mut failures: BTreeMap<String, Vec<String>> = BTreeMap::new();

@@ -171,13 +171,8 @@ fn parse_xyz(flag: &str, s: &str) -> Result<[f64; 3]> {
 /// 3.4), from the training classes' labels in random resting poses: the
 /// same objects the detector learns from, never the novel ones.
 pub fn training_height_prior() -> locate::HeightPrior {
-    let training: Vec<objects::ObjectClass> = objects::ObjectClass::ALL
-        .iter()
-        .copied()
-        .filter(|c| c.is_training())
-        .collect();
     locate::HeightPrior::from_heights(objects::grasp_heights(
-        &training,
+        &objects::ObjectClass::TRAINING,
         HEIGHT_PRIOR_SAMPLES,
         HEIGHT_PRIOR_SEED,
     ))
