@@ -442,14 +442,16 @@ impl StageWatch {
     }
 }
 
+/// The outcome as report.json names it: one identifier per
+/// `pick_result_t` outcome (the log line shows it with spaces).
 fn outcome_name(o: i8) -> &'static str {
     match o {
         pick_result_t::OUTCOME_SUCCEEDED => "succeeded",
-        pick_result_t::OUTCOME_NO_GRASP_FOUND => "no grasp found",
+        pick_result_t::OUTCOME_NO_GRASP_FOUND => "no_grasp_found",
         pick_result_t::OUTCOME_UNREACHABLE => "unreachable",
-        pick_result_t::OUTCOME_PLANNING_FAILED => "planning failed",
+        pick_result_t::OUTCOME_PLANNING_FAILED => "planning_failed",
         pick_result_t::OUTCOME_SLIPPED => "slipped",
-        pick_result_t::OUTCOME_TIMED_OUT => "timed out",
+        pick_result_t::OUTCOME_TIMED_OUT => "timed_out",
         _ => "fault",
     }
 }
@@ -824,7 +826,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             )?;
             eprintln!(
                 "demo: {label}: {} ({}){}",
-                outcome_name(trial.outcome),
+                outcome_name(trial.outcome).replace('_', " "),
                 trial.message,
                 trial.error.map_or(String::new(), |e| format!(
                     ", grasp point {:.1} cm from the label",
@@ -1153,6 +1155,34 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
 mod tests {
     use super::*;
     use lcmtypes::stair::{object_state_t, pose_t};
+
+    #[test]
+    fn every_outcome_has_its_own_identifier_in_the_report() {
+        let outcomes = [
+            pick_result_t::OUTCOME_SUCCEEDED,
+            pick_result_t::OUTCOME_NO_GRASP_FOUND,
+            pick_result_t::OUTCOME_UNREACHABLE,
+            pick_result_t::OUTCOME_PLANNING_FAILED,
+            pick_result_t::OUTCOME_SLIPPED,
+            pick_result_t::OUTCOME_TIMED_OUT,
+            pick_result_t::OUTCOME_FAULT,
+        ];
+        let names: Vec<&str> = outcomes.iter().map(|&o| outcome_name(o)).collect();
+        for n in &names {
+            assert!(
+                !n.is_empty() && n.chars().all(|c| c.is_ascii_lowercase() || c == '_'),
+                "{n:?} is not an identifier"
+            );
+        }
+        let mut distinct = names.clone();
+        distinct.sort_unstable();
+        distinct.dedup();
+        assert_eq!(distinct.len(), names.len(), "{names:?}");
+        assert_eq!(
+            outcome_name(pick_result_t::OUTCOME_PLANNING_FAILED),
+            "planning_failed"
+        );
+    }
 
     #[derive(clap::Parser)]
     struct DemoCli {
