@@ -307,3 +307,22 @@ fn a_box_is_set_back_from_the_grasp_label() {
     }
     assert!(lying >= 3, "only {lying} of 5 books stayed on their boxes");
 }
+
+#[test]
+fn a_mug_whose_decomposition_made_parry_panic_is_built() {
+    // parry's VHACD panicked on this mug's handle (`stair demo --seed 210`
+    // took the demo and the simulator down). A fresh cache, so that the
+    // decomposition really runs rather than being read back.
+    let cache = tempfile::tempdir().unwrap();
+    let mut o = SimOptions::new(SceneKind::Table, ObjectSpec::Class(ObjectClass::Mug), 210);
+    o.world.cache_dir = cache.path().to_path_buf();
+    let s = Sim::new(Robot::load("stair1").unwrap(), o).unwrap();
+    assert!(s.world.objects[0].mass > 0.0);
+    // It came to rest on the table, so it collides as a solid.
+    let table = s.robot().config().table.top_z;
+    assert!(
+        (lowest_z(&s, 0) - table).abs() < 0.01,
+        "{}",
+        lowest_z(&s, 0)
+    );
+}

@@ -26,6 +26,8 @@ pub enum PhysicsError {
         part: String,
         source: Box<PhysicsError>,
     },
+    #[error("convex decomposition: neither VHACD nor a convex hull of the whole mesh worked ({message})")]
+    Hull { message: String },
     #[error("convex decomposition cache {path}: {message}")]
     Cache { path: PathBuf, message: String },
     #[error("mesh: {0}")]
@@ -287,18 +289,57 @@ pub fn convex_decomposition(
 ) -> Result<ConvexDecomposition, PhysicsError> {
     params.validate()?;
     let pts: Vec<_> = mesh.positions().iter().map(convert::point).collect();
-    let decomp = VHACD::decompose(&params.vhacd(), &pts, mesh.triangles(), true);
-    let pieces = decomp
-        .compute_exact_convex_hulls(&pts, mesh.triangles())
-        .into_iter()
-        .filter(|(p, t)| p.len() >= 4 && !t.is_empty())
-        .map(|(p, t)| ConvexPiece {
-            points: p.iter().map(|v| [v.x, v.y, v.z]).collect(),
-            triangles: t,
-        })
-        .collect();
-    Ok(ConvexDecomposition { pieces })
+    let piece = |(p, t): (Vec<parry3d::math::Vector>, Vec<[u32; 3]>)| ConvexPiece {
+        points: p.iter().map(|v| [v.x, v.y, v.z]).collect(),
+        triangles: t,
+    };
+    // parry's VHACD unwraps its hull builder, which fails on some
+    // degenerate voxel sets: a mug at `stair demo --seed 210` took the demo
+    // and the simulator down. The failure is caught and the decomposition
+    // tried again at slightly finer voxels (the same input gives the same
+    // retries, so the result stays deterministic); failing those, the
+    // mesh's convex hull stands in for the whole object.
+    for extra in VHACD_RETRY_RESOLUTIONS {
+        let mut p = *params;
+        p.resolution = (params.resolution + extra).min(512);
+        let attempt = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            VHACD::decompose(&p.vhacd(), &pts, mesh.triangles(), true)
+                .compute_exact_convex_hulls(&pts, mesh.triangles())
+        }));
+        match attempt {
+            Ok(hulls) => {
+                if extra > 0 {
+                    tracing::warn!(
+                        resolution = p.resolution,
+                        "convex decomposition: VHACD succeeded at a finer resolution"
+                    );
+                }
+                let pieces = hulls
+                    .into_iter()
+                    .filter(|(p, t)| p.len() >= 4 && !t.is_empty())
+                    .map(piece)
+                    .collect();
+                return Ok(ConvexDecomposition { pieces });
+            }
+            Err(_) => tracing::warn!(
+                resolution = p.resolution,
+                "convex decomposition: parry's VHACD failed (the panic above); trying again"
+            ),
+        }
+    }
+    let hull = parry3d::transformation::try_convex_hull(&pts).map_err(|e| PhysicsError::Hull {
+        message: format!("{e:?}"),
+    })?;
+    tracing::warn!(
+        "convex decomposition: VHACD failed at every resolution tried; the object collides as its convex hull"
+    );
+    Ok(ConvexDecomposition {
+        pieces: vec![piece(hull)],
+    })
 }
+
+/// Extra voxels per side for the retries of a failed VHACD (0: as asked).
+const VHACD_RETRY_RESOLUTIONS: [u32; 3] = [0, 3, 7];
 
 /// Bumped when the decomposition or the cache format changes.
 const CACHE_VERSION: u64 = 1;
