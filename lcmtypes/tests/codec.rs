@@ -230,7 +230,7 @@ fn registry_finds_types_by_fingerprint() {
         })
         .count();
     assert_eq!(lcmtypes::ALL_TYPES.len(), files);
-    assert_eq!(files, 18);
+    assert_eq!(files, 19);
 }
 
 #[test]

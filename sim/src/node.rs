@@ -11,6 +11,15 @@
 //! captured only when the renderer is free, so, like a real camera's frame
 //! rate, the images come as fast as they can be made while the physics runs
 //! ahead of the wall clock instead of waiting for them.
+//!
+//! With [`NodeOptions::lockstep`] the simulated clock waits for its
+//! commander: after each published `arm_status_t` the simulator steps no
+//! further until a `sim_clock_t` on `channels.sim_clock` releases that
+//! status. Commands sent before the release take effect at that instant, and
+//! the world stands still while the stack thinks (detection, planning), so a
+//! pick is the same whatever the machine's speed. Frames then render in step
+//! ([`CameraTiming::EveryFrame`]): a background frame would come out at a
+//! time that depends on the renderer's speed.
 
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -21,7 +30,7 @@ use std::time::{Duration, Instant};
 
 use camera::PinholeCamera;
 use lcm::{Lcm, Message, Subscription};
-use lcmtypes::stair::{arm_status_t, gripper_command_t, image_t, joint_trajectory_t};
+use lcmtypes::stair::{arm_status_t, gripper_command_t, image_t, joint_trajectory_t, sim_clock_t};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -68,6 +77,9 @@ pub struct NodeOptions {
     /// Viewpoint of the snapshots (`None`: [`View::default_for`]).
     pub snapshot_view: Option<View>,
     pub faults: Faults,
+    /// Step past a published status only once the commander releases it
+    /// (see the module documentation).
+    pub lockstep: bool,
 }
 
 impl Default for NodeOptions {
@@ -82,6 +94,7 @@ impl Default for NodeOptions {
             snapshot_dir: None,
             snapshot_view: None,
             faults: Faults::default(),
+            lockstep: false,
         }
     }
 }
@@ -109,6 +122,13 @@ impl NodeOptions {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(format!("{name} {v} Hz, expected a finite value >= 0"));
             }
+        }
+        if self.lockstep && self.camera_timing == CameraTiming::Background {
+            return bad(
+                "lockstep renders every frame in step (camera timing EveryFrame, \
+                 --camera-every-frame): a background frame's time depends on the machine"
+                    .into(),
+            );
         }
         if let Some(d) = self.duration {
             if !(d.is_finite() && d >= 0.0) {
@@ -147,6 +167,8 @@ pub struct RunSummary {
     pub frames: u64,
     /// Due frames not captured because the background renderer was busy.
     pub frames_skipped: u64,
+    /// Lockstep: statuses the commander released.
+    pub releases: u64,
 }
 
 /// A frame: each camera's capture and the channel its images go out on.
@@ -361,6 +383,10 @@ pub struct SimNode<'a> {
     options: NodeOptions,
     trajectories: Subscription<joint_trajectory_t>,
     grippers: Subscription<gripper_command_t>,
+    /// Lockstep only: the commander's releases.
+    clock: Option<Subscription<sim_clock_t>>,
+    /// Lockstep: the utime of the last status published and not yet released.
+    unreleased: Option<i64>,
     status: Every,
     cameras: Option<Every>,
     truth: Option<Every>,
@@ -381,6 +407,11 @@ impl<'a> SimNode<'a> {
         let rate = sim.robot().config().driver.status_rate_hz;
         let trajectories = lcm.subscribe(&regex_literal(&ch.joint_trajectory), 16)?;
         let grippers = lcm.subscribe(&regex_literal(&ch.gripper_command), 16)?;
+        let clock = if options.lockstep {
+            Some(lcm.subscribe(&regex_literal(&ch.sim_clock), 16)?)
+        } else {
+            None
+        };
         if let Some(j) = options.faults.freeze_joint {
             sim.freeze_joint(j)?;
         }
@@ -413,6 +444,8 @@ impl<'a> SimNode<'a> {
             options,
             trajectories,
             grippers,
+            clock,
+            unreleased: None,
             delayed: VecDeque::new(),
             frames: 0,
             summary: RunSummary::default(),
@@ -473,17 +506,18 @@ impl<'a> SimNode<'a> {
         Ok(())
     }
 
-    fn publish<T: Message>(&mut self, channel: &str, msg: &T) -> Result<(), SimError> {
+    /// Publishes unless the drop fault drops it; says whether it went out.
+    fn publish<T: Message>(&mut self, channel: &str, msg: &T) -> Result<bool, SimError> {
         let f = self.options.faults.drop_fraction;
         // Always draw, so which messages drop does not depend on timing.
         let roll: f64 = self.drops.gen();
         if f > 0.0 && roll < f {
             self.summary.dropped += 1;
-            return Ok(());
+            return Ok(false);
         }
         self.lcm.publish(channel, msg)?;
         self.summary.published += 1;
-        Ok(())
+        Ok(true)
     }
 
     /// Publishes whatever is due at the current simulated time.
@@ -497,7 +531,10 @@ impl<'a> SimNode<'a> {
         }
         while self.delayed.front().is_some_and(|(at, _)| *at <= t + 1e-9) {
             if let Some((_, s)) = self.delayed.pop_front() {
-                self.publish(&cfg.channels.arm_status, &s)?;
+                // A dropped status is never seen, so never released.
+                if self.publish(&cfg.channels.arm_status, &s)? && self.clock.is_some() {
+                    self.unreleased = Some(s.utime);
+                }
             }
         }
         if self.truth.as_mut().is_some_and(|e| e.due(t)) {
@@ -569,6 +606,49 @@ impl<'a> SimNode<'a> {
         Ok(())
     }
 
+    /// Lockstep: waits until the commander releases the last published
+    /// status (or `stop`). Commands that arrive meanwhile are queued for the
+    /// next step. A release of any other status (a previous simulator's, or
+    /// one already released) is ignored.
+    fn wait_for_release(&mut self, stop: &AtomicBool) -> Result<(), SimError> {
+        let Some(awaited) = self.unreleased else {
+            return Ok(());
+        };
+        let started = Instant::now();
+        let mut next_report = Duration::from_secs(5);
+        loop {
+            if let Some(clock) = &self.clock {
+                while let Some(r) = clock.try_recv() {
+                    match r {
+                        Ok(m) if m.message.utime == awaited => {
+                            self.unreleased = None;
+                            self.summary.releases += 1;
+                            return Ok(());
+                        }
+                        Ok(_) => {}
+                        Err(e) => {
+                            self.summary.malformed += 1;
+                            tracing::warn!(error = %e, "ignoring a malformed sim_clock_t");
+                        }
+                    }
+                }
+            }
+            if stop.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            self.lcm.handle_timeout(Duration::from_millis(50))?;
+            if started.elapsed() >= next_report {
+                tracing::info!(
+                    channel = %self.sim.robot().config().channels.sim_clock,
+                    status_utime = awaited,
+                    waited_s = started.elapsed().as_secs_f64().round(),
+                    "lockstep: the simulated clock waits for its commander to release the last status"
+                );
+                next_report += Duration::from_secs(10);
+            }
+        }
+    }
+
     /// One cycle: take commands, step, publish what is due.
     pub fn step(&mut self) -> Result<(), SimError> {
         self.poll()?;
@@ -584,6 +664,10 @@ impl<'a> SimNode<'a> {
         let t0 = self.sim.time();
         self.publish_due()?;
         while !stop.load(Ordering::Relaxed) {
+            self.wait_for_release(stop)?;
+            if stop.load(Ordering::Relaxed) {
+                break;
+            }
             if let Some(d) = self.options.duration {
                 if self.sim.time() - t0 >= d - 1e-9 {
                     break;

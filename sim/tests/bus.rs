@@ -7,7 +7,7 @@ use std::time::Duration;
 use kinematics::Robot;
 use lcm::Lcm;
 use lcmtypes::stair::{
-    arm_status_t, gripper_command_t, image_t, joint_trajectory_t, sim_ground_truth_t,
+    arm_status_t, gripper_command_t, image_t, joint_trajectory_t, sim_clock_t, sim_ground_truth_t,
 };
 use sim::node::{Faults, NodeOptions, SimNode};
 use sim::trajectory::straight_line;
@@ -363,6 +363,20 @@ fn bad_node_options_are_errors() {
         },
     );
     assert!(r.is_err());
+    // Lockstep renders in step: background frames would come out at times
+    // that depend on the machine.
+    let sim = new_sim("stair1", objects::ObjectClass::Eraser);
+    let r = SimNode::new(
+        sim,
+        &lcm,
+        NodeOptions {
+            lockstep: true,
+            camera_timing: sim::node::CameraTiming::Background,
+            ..options(5.0)
+        },
+    );
+    let e = r.err().expect("lockstep with background frames refused");
+    assert!(e.to_string().contains("lockstep"), "{e}");
 }
 
 /// Cameras on their own thread: the physics does not wait for them, so at
@@ -441,5 +455,89 @@ fn background_cameras_skip_frames_while_busy_and_lose_none() {
     assert_eq!(
         bg_status, every_status,
         "the physics and the status stream do not depend on the cameras"
+    );
+}
+
+#[test]
+fn in_lockstep_the_clock_steps_past_a_status_only_when_it_is_released() {
+    let lcm = Lcm::new("memq://").unwrap();
+    let sim = new_sim("stair1", objects::ObjectClass::Eraser);
+    let ch = sim.robot().config().channels.clone();
+    // A status goes out at the first physics step at or after it is due.
+    let period_us = 1e6 / sim.robot().config().driver.status_rate_hz;
+    let step_us = 1e6 * sim.dt();
+    let status = lcm.subscribe::<arm_status_t>(&ch.arm_status, 1000).unwrap();
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let release = |utime: i64| {
+        let m = sim_clock_t {
+            utime,
+            sender: "test".into(),
+        };
+        lcm.publish(&ch.sim_clock, &m).unwrap();
+    };
+    // The simulator's thread dispatches every message of the instance.
+    let next = || {
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        while std::time::Instant::now() < deadline {
+            if let Some(s) = status.try_recv() {
+                return s.unwrap().message;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        panic!("no status within 10 s");
+    };
+    let quiet = || {
+        std::thread::sleep(Duration::from_millis(300));
+        status.try_recv().map(|s| s.unwrap().message.utime)
+    };
+    // A failed assertion below must still stop the simulator's thread, or
+    // the scope would wait for it for ever.
+    struct StopOnDrop<'a>(&'a std::sync::atomic::AtomicBool);
+    impl Drop for StopOnDrop<'_> {
+        fn drop(&mut self) {
+            self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+    let summary = std::thread::scope(|s| {
+        let _stop_on_drop = StopOnDrop(&stop);
+        let runner = s.spawn(|| {
+            let opts = NodeOptions {
+                lockstep: true,
+                ..options(0.0)
+            };
+            SimNode::new(sim, &lcm, opts).unwrap().run(&stop).unwrap()
+        });
+        let first = next();
+        let first_utime = first.utime;
+        assert_eq!(quiet(), None, "it stepped on without a release");
+        // A release of a status it did not just publish (a previous
+        // simulator's on the same channel) lets nothing through.
+        release(first.utime + 1_000_000);
+        assert_eq!(quiet(), None, "a stale release let it step");
+        // Each release of the last status: one status period on, then still.
+        let mut last = first;
+        for _ in 0..4 {
+            release(last.utime);
+            let s = next();
+            let gap = (s.utime - last.utime) as f64;
+            assert!(
+                gap >= period_us - 1.0 && gap <= period_us + step_us + 1.0,
+                "{gap} us between statuses, expected one status period ({period_us} us) \
+                 rounded up to a physics step ({step_us} us)"
+            );
+            assert_eq!(quiet(), None, "more than one status per release");
+            last = s;
+        }
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        (first_utime, last.utime, runner.join().unwrap())
+    });
+    let (first_utime, last_utime, summary) = summary;
+    assert_eq!(summary.releases, 4);
+    // Stopped while waiting: the clock stands at the last status.
+    let stood_at = (last_utime - first_utime) as f64 * 1e-6;
+    assert!(
+        (summary.sim_time - stood_at).abs() < 2e-6,
+        "simulated {} s, the last status was at {stood_at} s",
+        summary.sim_time
     );
 }

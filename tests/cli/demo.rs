@@ -182,3 +182,35 @@ fn the_dishwasher_demo_makes_one_pick_per_rack_slot() {
         assert_eq!(p["seed"], 0);
     }
 }
+
+#[test]
+fn the_same_seed_gives_the_same_pick() {
+    // The simulator runs in lockstep with the executive: the world waits
+    // while the stack thinks, so the pick cannot depend on how fast the
+    // processes (or this machine) run.
+    let picks: Vec<Vec<Value>> = ["demo-same-seed-a", "demo-same-seed-b"]
+        .iter()
+        .map(|name| {
+            let out = out_dir(name);
+            let (_, report) = demo(&["--trials", "1", "--seed", "200"], &out);
+            report["trials"]
+                .as_array()
+                .expect("trials")
+                .iter()
+                .map(|t| {
+                    let mut t = t.clone();
+                    let fields = t.as_object_mut().expect("a trial is an object");
+                    // Wall-clock times are the only things allowed to differ.
+                    fields.remove("duration_s");
+                    fields.remove("stages_s");
+                    t
+                })
+                .collect()
+        })
+        .collect();
+    assert_eq!(picks[0].len(), 1);
+    // A grasp was attempted, so its point and the object's rise are compared
+    // too, to the last bit.
+    assert!(picks[0][0]["grasp_error_m"].is_f64(), "{:?}", picks[0]);
+    assert_eq!(picks[0], picks[1]);
+}

@@ -60,6 +60,11 @@ pub struct ExecutiveArgs {
     /// centre here (base frame x,y,z) and let go (Sec. 6.3's unloading).
     #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
     pub put_away_at: Option<String>,
+    /// Drive a lockstep simulator's clock (`stair sim --lockstep`): release
+    /// each status on the robot's `channels.sim_clock` when waiting for the
+    /// arm, never while waiting for another process.
+    #[arg(long)]
+    pub lockstep: bool,
 }
 
 /// A timeout flag's value: finite seconds > 0.
@@ -102,6 +107,7 @@ pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
             },
             None => GraspChoice::BestScore,
         },
+        lockstep: args.lockstep,
         ..ExecutiveConfig::default()
     };
     if let Some(v) = args.views {
@@ -177,6 +183,13 @@ pub struct DemoArgs {
     /// none and gets the general model.
     #[arg(long)]
     class_specific: bool,
+    /// Let the simulator run ahead of the stack instead of in lockstep with
+    /// the executive (the default: the world waits while the stack thinks,
+    /// so the same seed gives the same picks on any machine). Free-running,
+    /// frames render on their own thread and are skipped while it is busy,
+    /// as a real camera's rate limits it, and the picks vary run to run.
+    #[arg(long)]
+    free_running: bool,
 }
 
 impl DemoArgs {
@@ -219,9 +232,22 @@ impl DemoArgs {
             v.push("--retries".into());
             v.push(n.to_string());
         }
+        if self.free_running {
+            v.push("--free-running".into());
+        }
         v
     }
 }
+
+/// Ground truth messages the demo keeps queued between polls.
+const TRUTH_QUEUE: usize = 4096;
+
+/// The simulated camera's frame rate in lockstep. Every frame is rendered
+/// (and detected) then, none skipped, and frames are what a simulated
+/// second costs: at the simulator's default 5 Hz a pick took 20-28 s wall
+/// against 4-8 s free-running. The executive waits for the first frame
+/// after the arm arrives, so 1 Hz costs it under a simulated second a view.
+const LOCKSTEP_CAMERA_HZ: f64 = 1.0;
 
 /// One trial's outcome.
 struct Trial {
@@ -747,6 +773,9 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     if let Some(r) = args.retries {
         executive.extend(["--retries".into(), r.to_string()]);
     }
+    if !args.free_running {
+        executive.push("--lockstep".into());
+    }
     // A rack holds several items: Sec. 6.3 takes the most accessible, sets
     // it down on the table to the rack's right, and unloads the next.
     let unloading = args.scene == "dishwasher";
@@ -772,7 +801,11 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     let lcm = Lcm::new(&url)?;
     let ch = robot.config().channels.clone();
     let results = lcm.subscribe::<pick_result_t>(&channels.pick_result, 8)?;
-    let truth = lcm.subscribe::<sim_ground_truth_t>(&ch.ground_truth, 4)?;
+    // Room for every ground truth between two polls (50 per simulated
+    // second, up to a few hundred a wall second free-running): the
+    // simulator's judgement and the object's rise must see them all, or
+    // they depend on which ones the queue kept.
+    let truth = lcm.subscribe::<sim_ground_truth_t>(&ch.ground_truth, TRUTH_QUEUE)?;
     let status = lcm.subscribe::<arm_status_t>(&ch.arm_status, 4)?;
     let mut watch = StageWatch::new(&lcm, &channels)?;
     let mut trials = Vec::new();
@@ -786,23 +819,31 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         std::fs::create_dir_all(&dir)?;
         eprintln!("demo: trial {k}: {object} (seed {seed})");
         let sim_name = format!("sim-{k}");
+        let mut sim_args: Vec<String> = vec![
+            "sim".into(),
+            "--robot".into(),
+            args.robot.clone(),
+            "--scene".into(),
+            args.scene.clone(),
+            "--object".into(),
+            object.clone(),
+            "--seed".into(),
+            seed.to_string(),
+            "--snapshot-every".into(),
+            "2".into(),
+            "--snapshot-dir".into(),
+            dir.display().to_string(),
+        ];
+        if !args.free_running {
+            sim_args.extend([
+                "--lockstep".into(),
+                "--camera-hz".into(),
+                LOCKSTEP_CAMERA_HZ.to_string(),
+            ]);
+        }
         sup.start(ProcessSpec {
             name: sim_name.clone(),
-            args: vec![
-                "sim".into(),
-                "--robot".into(),
-                args.robot.clone(),
-                "--scene".into(),
-                args.scene.clone(),
-                "--object".into(),
-                object.clone(),
-                "--seed".into(),
-                seed.to_string(),
-                "--snapshot-every".into(),
-                "2".into(),
-                "--snapshot-dir".into(),
-                dir.display().to_string(),
-            ],
+            args: sim_args,
             restart: false,
         })?;
         // One pick per trial; in a rack, one per item, the scene changing
@@ -813,6 +854,8 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         } else {
             1
         };
+        // What this trial's simulator last said of its world.
+        let mut latest_truth = None;
         for j in 0..picks {
             let label = if unloading {
                 format!("trial {k} pick {j}")
@@ -821,8 +864,20 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             };
             let request_id = (k * picks + j) as i64 + 1;
             let trial = run_trial(
-                &lcm, &mut sup, &status, &truth, &results, &mut watch, args, &robot, &object, seed,
-                &labels, request_id, &label,
+                &lcm,
+                &mut sup,
+                &status,
+                &truth,
+                &mut latest_truth,
+                &results,
+                &mut watch,
+                args,
+                &robot,
+                &object,
+                seed,
+                &labels,
+                request_id,
+                &label,
             )?;
             eprintln!(
                 "demo: {label}: {} ({}){}",
@@ -872,12 +927,21 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     Ok(())
 }
 
+/// Keeps `t` as the latest ground truth if it is of the world built from
+/// `seed` (not a previous trial's simulator's).
+fn keep_if_this_world(latest: &mut Option<sim_ground_truth_t>, seed: u64, t: sim_ground_truth_t) {
+    if t.seed == seed as i64 {
+        *latest = Some(t);
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn run_trial(
     lcm: &Lcm,
     sup: &mut Supervisor,
     status: &lcm::Subscription<arm_status_t>,
     truth: &lcm::Subscription<sim_ground_truth_t>,
+    latest_truth: &mut Option<sim_ground_truth_t>,
     results: &lcm::Subscription<pick_result_t>,
     watch: &mut StageWatch,
     args: &DemoArgs,
@@ -888,14 +952,20 @@ fn run_trial(
     request_id: i64,
     label: &str,
 ) -> Result<Trial> {
-    // Forget what the previous trial's simulator said.
+    // Forget what the previous trial's simulator said; keep the latest word
+    // of this one's. In lockstep a simulator says nothing more until the
+    // executive moves the arm, so between two picks from a rack that word
+    // is the world the next pick starts from.
     while status.try_recv().is_some() {}
-    while truth.try_recv().is_some() {}
+    while let Some(t) = truth.try_recv() {
+        if let Ok(t) = t {
+            keep_if_this_world(latest_truth, seed, t.message);
+        }
+    }
     let started = Instant::now();
     // The simulator is up when it reports the arm and the object.
-    let mut first_truth: Option<sim_ground_truth_t> = None;
     let deadline = Instant::now() + Duration::from_secs(120);
-    while first_truth.is_none() {
+    while latest_truth.is_none() {
         if Instant::now() > deadline {
             bail!(
                 "{label}: the simulator sent no ground truth on {} within 120 s",
@@ -903,19 +973,18 @@ fn run_trial(
             );
         }
         if let Some(Ok(t)) = truth.recv_timeout(lcm, Duration::from_millis(200))? {
-            if t.message.seed == seed as i64 {
-                first_truth = Some(t.message);
-            }
+            keep_if_this_world(latest_truth, seed, t.message);
         }
     }
-    // Let the object settle on the table before taking its starting pose.
+    // Free-running, let the object settle before taking its starting pose
+    // (in lockstep nothing moves before the request).
     let settle = Instant::now() + Duration::from_millis(500);
-    let mut first_truth = first_truth.expect("loop ends with it");
     while Instant::now() < settle {
         if let Some(Ok(t)) = truth.recv_timeout(lcm, Duration::from_millis(50))? {
-            first_truth = t.message;
+            keep_if_this_world(latest_truth, seed, t.message);
         }
     }
+    let first_truth = latest_truth.clone().expect("the loop above ends with one");
     watch.begin(request_id);
     lcm.publish(
         "PICK_REQUEST",
@@ -934,6 +1003,7 @@ fn run_trial(
     let result = loop {
         while let Some(Ok(t)) = truth.try_recv() {
             held.observe(&t.message);
+            keep_if_this_world(latest_truth, seed, t.message);
         }
         if Instant::now() > deadline {
             break None;
@@ -948,6 +1018,7 @@ fn run_trial(
     };
     while let Some(Ok(t)) = truth.try_recv() {
         held.observe(&t.message);
+        keep_if_this_world(latest_truth, seed, t.message);
     }
     // The simulator's judgement (Sec. 6): lifted by about 1 ft and held for
     // the hold time. With several objects (a rack) the executive may take

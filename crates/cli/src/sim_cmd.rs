@@ -50,6 +50,13 @@ pub struct SimArgs {
     /// while the renderer is busy, as a real camera's rate limits it.
     #[arg(long)]
     pub camera_every_frame: bool,
+    /// Step past each published arm status only when its commander releases
+    /// it (a `sim_clock_t` on the robot's `channels.sim_clock`, as the
+    /// executive's `--lockstep` sends): the world waits while the stack
+    /// thinks, so the same seed gives the same pick on any machine. Renders
+    /// every frame in step (implies --camera-every-frame).
+    #[arg(long)]
+    pub lockstep: bool,
     /// Fault injection: drop this fraction of published messages (seeded).
     #[arg(long, default_value_t = 0.0)]
     pub drop_fraction: f64,
@@ -121,7 +128,7 @@ pub fn run(a: &SimArgs) -> Result<()> {
         realtime: a.realtime,
         duration: a.duration,
         camera_rate_hz: a.camera_hz,
-        camera_timing: if a.camera_every_frame {
+        camera_timing: if a.camera_every_frame || a.lockstep {
             CameraTiming::EveryFrame
         } else {
             CameraTiming::Background
@@ -134,6 +141,7 @@ pub fn run(a: &SimArgs) -> Result<()> {
             status_delay: a.status_delay,
             freeze_joint: freeze,
         },
+        lockstep: a.lockstep,
         ..NodeOptions::default()
     };
     let mut node = SimNode::new(sim, &lcm, node_options)?;

@@ -187,6 +187,8 @@ pub struct ChannelsConfig {
     pub arm_status: String,
     /// Simulator only: object poses for tests and evaluation.
     pub ground_truth: String,
+    /// Simulator only: the lockstep release of its clock (`sim_clock_t`).
+    pub sim_clock: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]

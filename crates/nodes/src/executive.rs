@@ -10,6 +10,13 @@
 //! hand force-limited, lift, hold, and judge the hold from the finger
 //! opening. Every wait has a timeout whose message names the process that
 //! did not answer; on a failed grasp the next hypothesis may be tried.
+//!
+//! With [`ExecutiveConfig::lockstep`] it also drives a lockstep simulator's
+//! clock (`sim_clock_t`): it releases the newest status it has received
+//! whenever it waits for the arm (a move, the gripper, an image, the hold),
+//! and never while it waits for another process, so the simulated world
+//! stands still while the stack thinks. Each decision is then taken at a
+//! status, never between two, and the same seed gives the same pick.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -19,7 +26,7 @@ use lcm::{Lcm, Subscription};
 use lcmtypes::stair::{
     arm_status_t, grasp_hypotheses_t, grasp_hypothesis_t, gripper_command_t, image_t,
     joint_trajectory_t, locate_request_t, pick_request_t, pick_result_t, plan_request_t,
-    plan_result_t,
+    plan_result_t, sim_clock_t,
 };
 use nalgebra::{Point3, Unit, Vector3};
 
@@ -98,6 +105,9 @@ pub struct ExecutiveConfig {
     /// object is kept in the hand and the result says why. `None` keeps
     /// holding it.
     pub put_away_at: Option<Point3<f64>>,
+    /// Release a lockstep simulator's clock (see the module documentation).
+    /// Off for a real arm, whose driver ignores the releases anyway.
+    pub lockstep: bool,
 }
 
 /// How the executive orders the locator's hypotheses before planning (the
@@ -137,6 +147,7 @@ impl Default for ExecutiveConfig {
             max_hypotheses: 5,
             choice: GraspChoice::BestScore,
             put_away_at: None,
+            lockstep: false,
         }
     }
 }
@@ -371,6 +382,11 @@ pub struct Executive<'a> {
     hypotheses: Subscription<grasp_hypotheses_t>,
     plans: Subscription<plan_result_t>,
     last_status: Option<arm_status_t>,
+    /// Lockstep: the clock channel, the utime of the status received last
+    /// (kept or dropped), and the last release sent with when it was sent.
+    clock_channel: Option<String>,
+    received_utime: Option<i64>,
+    released: Option<(i64, Instant)>,
     next_plan_id: i64,
     /// The obstacles accessibility is measured against, for
     /// [`GraspChoice::MostAccessible`].
@@ -427,6 +443,7 @@ impl<'a> Executive<'a> {
             .map(|p| put_away_configuration(&robot, &p))
             .transpose()?;
         let ch = robot.config().channels.clone();
+        let clock_channel = cfg.lockstep.then(|| ch.sim_clock.clone());
         Ok(Self {
             status: lcm.subscribe(&ch.arm_status, 8)?,
             images: lcm.subscribe(&regex_quote(&cam_cfg.channel), 2)?,
@@ -438,6 +455,9 @@ impl<'a> Executive<'a> {
             camera,
             viewpoints,
             last_status: None,
+            clock_channel,
+            received_utime: None,
+            released: None,
             next_plan_id: 1,
             obstacles,
             put_away,
@@ -449,24 +469,57 @@ impl<'a> Executive<'a> {
         &self.viewpoints
     }
 
-    /// Takes every queued status, keeping the newest; waits up to `timeout`
-    /// for one when none has been seen yet.
-    fn refresh_status(&mut self, timeout: Duration) -> Result<&arm_status_t, StepFailure> {
+    /// Keeps `s` as the newest status.
+    fn received(&mut self, s: arm_status_t) {
+        self.received_utime = Some(s.utime);
+        self.last_status = Some(s);
+    }
+
+    /// Takes every queued status, keeping the newest.
+    fn take_statuses(&mut self) {
         while let Some(item) = self.status.try_recv() {
             match item {
-                Ok(s) => self.last_status = Some(s.message),
+                Ok(s) => self.received(s.message),
                 Err(e) => malformed("arm_status_t", &e),
             }
         }
+    }
+
+    /// Lockstep: lets the simulator step past the newest status received,
+    /// before a wait for the arm. Sent again after a while in case the
+    /// release was lost; a simulator that already stepped past ignores it.
+    fn release_clock(&mut self) {
+        let (Some(channel), Some(utime)) = (&self.clock_channel, self.received_utime) else {
+            return;
+        };
+        if self
+            .released
+            .is_some_and(|(u, at)| u == utime && at.elapsed() < CLOCK_RELEASE_REPEAT)
+        {
+            return;
+        }
+        let release = sim_clock_t {
+            utime,
+            sender: "executive".into(),
+        };
+        if let Err(e) = self.lcm.publish(channel, &release) {
+            tracing::warn!("executive: releasing the simulated clock on {channel}: {e}");
+        }
+        self.released = Some((utime, Instant::now()));
+    }
+
+    /// Takes every queued status, keeping the newest; waits up to `timeout`
+    /// for one when none has been seen yet.
+    fn refresh_status(&mut self, timeout: Duration) -> Result<&arm_status_t, StepFailure> {
+        self.take_statuses();
         if self.last_status.is_none() {
             let deadline = Instant::now() + timeout;
             while Instant::now() < deadline {
-                match self
-                    .status
-                    .recv_timeout(self.lcm, deadline - Instant::now())
-                {
+                self.release_clock();
+                let wait = (deadline - Instant::now()).min(Duration::from_millis(50));
+                match self.status.recv_timeout(self.lcm, wait) {
                     Ok(Some(Ok(s))) => {
-                        self.last_status = Some(s.message);
+                        self.received(s.message);
                         break;
                     }
                     Ok(Some(Err(e))) => malformed("arm_status_t", &e),
@@ -496,7 +549,7 @@ impl<'a> Executive<'a> {
             while let Some(item) = self.status.try_recv() {
                 match item {
                     Ok(s) => {
-                        self.last_status = Some(s.message);
+                        self.received(s.message);
                         let s = self.last_status.as_ref().expect("just set");
                         if done(s)? {
                             return Ok(s.clone());
@@ -513,6 +566,7 @@ impl<'a> Executive<'a> {
                     timeout.as_secs_f64()
                 )));
             }
+            self.release_clock();
             if let Err(e) = self
                 .lcm
                 .handle_timeout((deadline - now).min(Duration::from_millis(50)))
@@ -805,19 +859,47 @@ impl<'a> Executive<'a> {
     /// The first image from the camera taken at or after robot time `after`.
     fn image_after(&mut self, after: i64) -> Result<image_t, StepFailure> {
         let deadline = Instant::now() + self.cfg.image_timeout;
-        while Instant::now() < deadline {
-            match self
-                .images
-                .recv_timeout(self.lcm, deadline - Instant::now())
-            {
-                Ok(Some(Ok(img)))
-                    if img.message.utime >= after && img.message.camera == self.camera =>
-                {
-                    return Ok(img.message)
+        let mut found: Option<image_t> = None;
+        loop {
+            while let Some(item) = self.images.try_recv() {
+                match item {
+                    Ok(img)
+                        if found.is_none()
+                            && img.message.utime >= after
+                            && img.message.camera == self.camera =>
+                    {
+                        found = Some(img.message)
+                    }
+                    Ok(_) => {}
+                    Err(e) => malformed("image_t", &e),
                 }
-                Ok(Some(Err(e))) => malformed("image_t", &e),
-                Ok(_) => {}
-                Err(e) => return Err(fail(pick_result_t::OUTCOME_FAULT, e.to_string())),
+            }
+            self.take_statuses();
+            if let Some(img) = found.take() {
+                // In lockstep, go on only at the first status stamped after
+                // the frame (the simulator publishes it after the frame), so
+                // that the next step starts from the same status whatever
+                // the order the two arrived in.
+                let closed = self.clock_channel.is_none()
+                    || self
+                        .last_status
+                        .as_ref()
+                        .is_some_and(|s| s.utime > img.utime);
+                if closed {
+                    return Ok(img);
+                }
+                found = Some(img);
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            self.release_clock();
+            if let Err(e) = self
+                .lcm
+                .handle_timeout((deadline - now).min(Duration::from_millis(50)))
+            {
+                return Err(fail(pick_result_t::OUTCOME_FAULT, e.to_string()));
             }
         }
         Err(timed_out(format!(
@@ -982,7 +1064,12 @@ impl<'a> Executive<'a> {
             handled += 1;
         }
         while self.images.try_recv().is_some() {}
-        while self.status.try_recv().is_some() {}
+        // A lockstep simulator waits for the release of the newest of these.
+        while let Some(item) = self.status.try_recv() {
+            if let Ok(s) = item {
+                self.received_utime = Some(s.message.utime);
+            }
+        }
         while self.hypotheses.try_recv().is_some() {}
         while self.plans.try_recv().is_some() {}
         self.last_status = None;
@@ -1638,6 +1725,10 @@ pub fn regex_quote(channel: &str) -> String {
     }
     out
 }
+
+/// How often a lockstep release is repeated while the simulator has not
+/// answered it (a lost datagram must not stall the pick).
+const CLOCK_RELEASE_REPEAT: Duration = Duration::from_millis(250);
 
 fn now_utime() -> i64 {
     std::time::SystemTime::now()

@@ -149,6 +149,7 @@ pub const TYPED: &[(&str, TypedCheck)] = &[
         stair::sim_ground_truth_t::TYPE_NAME,
         typed::<stair::sim_ground_truth_t>,
     ),
+    (stair::sim_clock_t::TYPE_NAME, typed::<stair::sim_clock_t>),
     (
         stair::trajectory_point_t::TYPE_NAME,
         typed::<stair::trajectory_point_t>,
