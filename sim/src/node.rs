@@ -169,6 +169,8 @@ pub struct RunSummary {
     pub frames_skipped: u64,
     /// Lockstep: statuses the commander released.
     pub releases: u64,
+    /// Lockstep: statuses sent again while waiting for their release.
+    pub status_repeats: u64,
 }
 
 /// A frame: each camera's capture and the channel its images go out on.
@@ -385,8 +387,8 @@ pub struct SimNode<'a> {
     grippers: Subscription<gripper_command_t>,
     /// Lockstep only: the commander's releases.
     clock: Option<Subscription<sim_clock_t>>,
-    /// Lockstep: the utime of the last status published and not yet released.
-    unreleased: Option<i64>,
+    /// Lockstep: the last status published and not yet released.
+    unreleased: Option<arm_status_t>,
     status: Every,
     cameras: Option<Every>,
     truth: Option<Every>,
@@ -533,7 +535,7 @@ impl<'a> SimNode<'a> {
             if let Some((_, s)) = self.delayed.pop_front() {
                 // A dropped status is never seen, so never released.
                 if self.publish(&cfg.channels.arm_status, &s)? && self.clock.is_some() {
-                    self.unreleased = Some(s.utime);
+                    self.unreleased = Some(s);
                 }
             }
         }
@@ -609,13 +611,17 @@ impl<'a> SimNode<'a> {
     /// Lockstep: waits until the commander releases the last published
     /// status (or `stop`). Commands that arrive meanwhile are queued for the
     /// next step. A release of any other status (a previous simulator's, or
-    /// one already released) is ignored.
+    /// one already released) is ignored. The awaited status goes out again
+    /// every [`STATUS_REPEAT`]: a commander that started (or restarted)
+    /// after it was sent would otherwise wait for a status for ever while
+    /// the simulator waits for it.
     fn wait_for_release(&mut self, stop: &AtomicBool) -> Result<(), SimError> {
-        let Some(awaited) = self.unreleased else {
+        let Some(awaited) = self.unreleased.as_ref().map(|s| s.utime) else {
             return Ok(());
         };
         let started = Instant::now();
         let mut next_report = Duration::from_secs(5);
+        let mut next_repeat = STATUS_REPEAT;
         loop {
             if let Some(clock) = &self.clock {
                 while let Some(r) = clock.try_recv() {
@@ -637,6 +643,16 @@ impl<'a> SimNode<'a> {
                 return Ok(());
             }
             self.lcm.handle_timeout(Duration::from_millis(50))?;
+            if started.elapsed() >= next_repeat {
+                // Not through publish(): how many repeats go out depends on
+                // the wall clock, and the drop fault's draws must not.
+                if let Some(s) = &self.unreleased {
+                    self.lcm
+                        .publish(&self.sim.robot().config().channels.arm_status, s)?;
+                    self.summary.status_repeats += 1;
+                }
+                next_repeat += STATUS_REPEAT;
+            }
             if started.elapsed() >= next_report {
                 tracing::info!(
                     channel = %self.sim.robot().config().channels.sim_clock,
@@ -693,6 +709,9 @@ impl<'a> SimNode<'a> {
         Ok(self.summary.clone())
     }
 }
+
+/// Lockstep: how often a status waiting for its release is sent again.
+const STATUS_REPEAT: Duration = Duration::from_millis(500);
 
 /// LCM subscribes by regex: a channel name taken literally.
 fn regex_literal(channel: &str) -> String {

@@ -486,9 +486,13 @@ fn in_lockstep_the_clock_steps_past_a_status_only_when_it_is_released() {
         }
         panic!("no status within 10 s");
     };
-    let quiet = || {
+    // After 300 ms: the utime of a status other than `awaited` (a step),
+    // if any. Repeats of the awaited one are allowed (see below).
+    let quiet = |awaited: i64| {
         std::thread::sleep(Duration::from_millis(300));
-        status.try_recv().map(|s| s.unwrap().message.utime)
+        std::iter::from_fn(|| status.try_recv())
+            .map(|s| s.unwrap().message.utime)
+            .find(|&u| u != awaited)
     };
     // A failed assertion below must still stop the simulator's thread, or
     // the scope would wait for it for ever.
@@ -509,11 +513,15 @@ fn in_lockstep_the_clock_steps_past_a_status_only_when_it_is_released() {
         });
         let first = next();
         let first_utime = first.utime;
-        assert_eq!(quiet(), None, "it stepped on without a release");
+        assert_eq!(quiet(first_utime), None, "it stepped on without a release");
         // A release of a status it did not just publish (a previous
         // simulator's on the same channel) lets nothing through.
         release(first.utime + 1_000_000);
-        assert_eq!(quiet(), None, "a stale release let it step");
+        assert_eq!(quiet(first_utime), None, "a stale release let it step");
+        // Kept waiting, it says the status again, so that a commander that
+        // starts late still hears what to release.
+        let repeat = next();
+        assert_eq!(repeat.utime, first_utime, "a repeat, not a step");
         // Each release of the last status: one status period on, then still.
         let mut last = first;
         for _ in 0..4 {
@@ -525,7 +533,7 @@ fn in_lockstep_the_clock_steps_past_a_status_only_when_it_is_released() {
                 "{gap} us between statuses, expected one status period ({period_us} us) \
                  rounded up to a physics step ({step_us} us)"
             );
-            assert_eq!(quiet(), None, "more than one status per release");
+            assert_eq!(quiet(s.utime), None, "more than one status per release");
             last = s;
         }
         stop.store(true, std::sync::atomic::Ordering::Relaxed);
@@ -533,6 +541,7 @@ fn in_lockstep_the_clock_steps_past_a_status_only_when_it_is_released() {
     });
     let (first_utime, last_utime, summary) = summary;
     assert_eq!(summary.releases, 4);
+    assert!(summary.status_repeats >= 1);
     // Stopped while waiting: the clock stands at the last status.
     let stood_at = (last_utime - first_utime) as f64 * 1e-6;
     assert!(

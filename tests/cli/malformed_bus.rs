@@ -10,14 +10,16 @@ mod common;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Duration;
 
-use common::stack::{pick_request, rerun_in_netns, start_stair1_stack, wait_until, Procs};
+use common::stack::{
+    pick_request, rerun_in_netns, start_stair1_stack, wait_until, Procs, SimClock,
+};
 use kinematics::Robot;
 use lcm::Lcm;
 use lcm::Message;
 use lcmtypes::stair::{
     arm_status_t, grasp_candidates_t, grasp_hypotheses_t, gripper_command_t, image_t,
     joint_trajectory_t, locate_request_t, pick_request_t, pick_result_t, plan_request_t,
-    plan_result_t, sim_ground_truth_t,
+    plan_result_t, sim_clock_t, sim_ground_truth_t,
 };
 use nodes::executive::StackChannels;
 
@@ -81,6 +83,7 @@ fn malformed_bus() {
             ch.ground_truth.clone(),
             bad_payloads::<sim_ground_truth_t>(),
         ),
+        (ch.sim_clock.clone(), bad_payloads::<sim_clock_t>()),
         (stack.pick_request.clone(), bad_payloads::<pick_request_t>()),
         (stack.pick_result.clone(), bad_payloads::<pick_result_t>()),
         (
@@ -96,7 +99,9 @@ fn malformed_bus() {
     ];
     let url = common::URL;
     let mut procs = Procs::new(url);
-    start_stair1_stack(&mut procs, None, CANDIDATES);
+    // In lockstep, as the demo runs, so that the simulator's clock channel
+    // carries malformed releases too.
+    start_stair1_stack(&mut procs, None, CANDIDATES, SimClock::Lockstep);
 
     let lcm = Lcm::new(url).unwrap();
     let results = lcm
@@ -183,6 +188,7 @@ fn malformed_bus() {
     for (name, marker) in [
         ("sim", "ignoring a malformed joint_trajectory_t"),
         ("sim", "ignoring a malformed gripper_command_t"),
+        ("sim", "ignoring a malformed sim_clock_t"),
         ("detector", "skipping a message"),
         ("locator", "skipping a candidates message"),
         ("locator", "skipping a request message"),

@@ -17,7 +17,9 @@ use std::os::unix::process::CommandExt;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::stack::{pick_request, rerun_in_netns, start_stair1_stack, wait_until, Killed, Procs};
+use common::stack::{
+    pick_request, rerun_in_netns, start_stair1_stack, wait_until, Killed, Procs, SimClock,
+};
 use kinematics::Robot;
 use lcm::Lcm;
 use lcmtypes::stair::{arm_status_t, grasp_candidates_t, image_t, pick_result_t};
@@ -98,7 +100,7 @@ fn two_hosts() {
 
     // The robot's side in B, the planning side here, with the test.
     let mut procs = Procs::new(URL);
-    start_stair1_stack(&mut procs, Some(b), CANDIDATES);
+    start_stair1_stack(&mut procs, Some(b), CANDIDATES, SimClock::FreeRunning);
     let mut statuses = Vec::new();
     wait_until(
         &mut procs,

@@ -164,6 +164,12 @@ pub fn run(a: &SimArgs) -> Result<()> {
         s.frames,
         s.frames_skipped
     );
+    if a.lockstep {
+        eprintln!(
+            "lockstep: {} statuses released, {} sent again while waiting for their release",
+            s.releases, s.status_repeats
+        );
+    }
     Ok(())
 }
 

@@ -469,17 +469,26 @@ impl<'a> Executive<'a> {
         &self.viewpoints
     }
 
-    /// Keeps `s` as the newest status.
-    fn received(&mut self, s: arm_status_t) {
+    /// Keeps `s` as the newest status; says whether it is news. A lockstep
+    /// simulator sends the status it waits on again now and then (for a
+    /// commander that started late): a repeat is not news, or how many
+    /// arrived, which depends on the wall clock, would change the pick.
+    fn received(&mut self, s: arm_status_t) -> bool {
+        if self.clock_channel.is_some() && self.received_utime == Some(s.utime) {
+            return false;
+        }
         self.received_utime = Some(s.utime);
         self.last_status = Some(s);
+        true
     }
 
     /// Takes every queued status, keeping the newest.
     fn take_statuses(&mut self) {
         while let Some(item) = self.status.try_recv() {
             match item {
-                Ok(s) => self.received(s.message),
+                Ok(s) => {
+                    self.received(s.message);
+                }
                 Err(e) => malformed("arm_status_t", &e),
             }
         }
@@ -519,8 +528,9 @@ impl<'a> Executive<'a> {
                 let wait = (deadline - Instant::now()).min(Duration::from_millis(50));
                 match self.status.recv_timeout(self.lcm, wait) {
                     Ok(Some(Ok(s))) => {
-                        self.received(s.message);
-                        break;
+                        if self.received(s.message) {
+                            break;
+                        }
                     }
                     Ok(Some(Err(e))) => malformed("arm_status_t", &e),
                     Ok(None) => {}
@@ -549,7 +559,9 @@ impl<'a> Executive<'a> {
             while let Some(item) = self.status.try_recv() {
                 match item {
                     Ok(s) => {
-                        self.received(s.message);
+                        if !self.received(s.message) {
+                            continue;
+                        }
                         let s = self.last_status.as_ref().expect("just set");
                         if done(s)? {
                             return Ok(s.clone());

@@ -161,12 +161,29 @@ pub fn model_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/models/default.json")
 }
 
+/// Whether the simulator's clock runs on its own or waits for the executive.
+#[derive(Clone, Copy, Debug)]
+pub enum SimClock {
+    FreeRunning,
+    Lockstep,
+}
+
 /// Starts the STAIR 1 pick stack on `procs.url`: the simulator (a mug,
 /// seed 0) and the detector in the namespace of process `robot_side` (this
 /// one if `None`), the locator, the planner and the executive here, and
 /// waits until the nodes are serving. The detector publishes candidates on
-/// `candidates`.
-pub fn start_stair1_stack(procs: &mut Procs, robot_side: Option<u32>, candidates: &str) {
+/// `candidates`. With [`SimClock::Lockstep`] the executive drives the
+/// simulator's clock, as in `stair demo`.
+pub fn start_stair1_stack(
+    procs: &mut Procs,
+    robot_side: Option<u32>,
+    candidates: &str,
+    clock: SimClock,
+) {
+    let lockstep: &[&str] = match clock {
+        SimClock::FreeRunning => &[],
+        SimClock::Lockstep => &["--lockstep"],
+    };
     let robot = kinematics::Robot::load("stair1").unwrap();
     let cam = robot.config().cameras[0].clone();
     let url = procs.url.clone();
@@ -192,7 +209,11 @@ pub fn start_stair1_stack(procs: &mut Procs, robot_side: Option<u32>, candidates
             "0",
             "--lcm-url",
             &url,
-        ],
+        ]
+        .iter()
+        .chain(lockstep)
+        .copied()
+        .collect::<Vec<_>>(),
     );
     procs.start(
         "detector",
@@ -254,7 +275,11 @@ pub fn start_stair1_stack(procs: &mut Procs, robot_side: Option<u32>, candidates
             "1",
             "--retries",
             "0",
-        ],
+        ]
+        .iter()
+        .chain(lockstep)
+        .copied()
+        .collect::<Vec<_>>(),
     );
     for f in [&detector_ready, &locator_ready, &planner_ready] {
         wait_until(
