@@ -89,6 +89,7 @@ fn print_metrics(scores: &detector::Scores) -> Result<()> {
         Some((&scores.predicted_angles, &scores.true_angles)),
     )?;
     row("all", &all);
+    print_false_positives_by_distance(scores);
     if let Some(o) = all.orientation_within_30 {
         println!(
             "orientation: {:.1}% of {} predicted angles within 30 degrees",
@@ -97,6 +98,35 @@ fn print_metrics(scores: &detector::Scores) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// Where the false positives (P >= 0.5 on a negative) lie: next to a label
+/// (its own object, often the same part) or far from any.
+fn print_false_positives_by_distance(scores: &detector::Scores) {
+    let bands: [(&str, u32, u32); 4] = [
+        ("1 patch", 1, 1),
+        ("2 patches", 2, 2),
+        ("3-5 patches", 3, 5),
+        ("farther/none", 6, u32::MAX),
+    ];
+    let parts: Vec<String> = bands
+        .iter()
+        .filter_map(|&(name, lo, hi)| {
+            let (mut n, mut fp) = (0usize, 0usize);
+            for i in 0..scores.labels.len() {
+                let d = scores.distance_to_positive[i];
+                if !scores.labels[i] && (lo..=hi).contains(&d) {
+                    n += 1;
+                    fp += usize::from(scores.probability[i] >= 0.5);
+                }
+            }
+            (n > 0).then(|| format!("{name}: {:.1}% of {n}", 100.0 * fp as f64 / n as f64))
+        })
+        .collect();
+    println!(
+        "false positives by distance to the nearest label: {}",
+        parts.join(", ")
+    );
 }
 
 fn extractor() -> vision::FeatureExtractor {

@@ -207,6 +207,10 @@ pub struct Scores {
     pub probability: Vec<f64>,
     pub labels: Vec<bool>,
     pub classes: Vec<String>,
+    /// Per patch: Chebyshev distance in patches to the nearest positive of
+    /// its image (0 for a positive; `u32::MAX` in an image without one), so
+    /// errors next to a label can be told from errors elsewhere.
+    pub distance_to_positive: Vec<u32>,
     /// Predicted and true angle of positives with a reliable angle.
     pub predicted_angles: Vec<f64>,
     pub true_angles: Vec<f64>,
@@ -231,9 +235,11 @@ pub fn score(
             let model = models.select(class).model;
             let p = model.predict_proba(x)?;
             let angles = model.predict_angles(x).ok();
+            let distance = distance_to_positive(&rows.grid, &rows.labels);
             Ok((
                 rows.record.index,
                 p,
+                distance,
                 rows.labels,
                 rows.angles,
                 rows.record.class,
@@ -251,7 +257,7 @@ pub fn score(
     let mut parts = parts.into_inner().expect("no panic while held");
     parts.sort_by_key(|p| p.0);
     let mut s = Scores::default();
-    for (_, p, l, a, c, pred) in parts {
+    for (_, p, d, l, a, c, pred) in parts {
         if let Some(pred) = pred {
             for i in 0..l.len() {
                 if l[i] && a[i].is_finite() {
@@ -262,9 +268,32 @@ pub fn score(
         }
         s.classes.extend(std::iter::repeat_n(c, l.len()));
         s.probability.extend(p);
+        s.distance_to_positive.extend(d);
         s.labels.extend(l);
     }
     Ok(s)
+}
+
+/// Per patch of `grid`, the Chebyshev distance (in patches) to the nearest
+/// patch labelled positive; `u32::MAX` everywhere if there is none.
+pub fn distance_to_positive(grid: &PatchGrid, labels: &[bool]) -> Vec<u32> {
+    let positives: Vec<(i64, i64)> = (0..labels.len())
+        .filter(|&i| labels[i])
+        .map(|i| {
+            let (r, c) = grid.row_col(i);
+            (i64::from(r), i64::from(c))
+        })
+        .collect();
+    (0..labels.len())
+        .map(|i| {
+            let (r, c) = grid.row_col(i);
+            positives
+                .iter()
+                .map(|&(pr, pc)| (pr - i64::from(r)).abs().max((pc - i64::from(c)).abs()))
+                .min()
+                .map_or(u32::MAX, |d| d as u32)
+        })
+        .collect()
 }
 
 /// The metrics `stair eval` prints, for one subset of patches.
@@ -384,4 +413,28 @@ pub fn heat_map(image: &image::RgbImage, d: &Detection, marked: usize) -> image:
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distance_to_positive_is_the_chebyshev_distance_in_patches() {
+        let grid = PatchGrid::new(60, 50, 10, 10).unwrap(); // 5 rows x 6 cols
+        let mut labels = vec![false; grid.len()];
+        assert!(distance_to_positive(&grid, &labels)
+            .iter()
+            .all(|&d| d == u32::MAX));
+        labels[grid.index(1, 1)] = true;
+        labels[grid.index(3, 4)] = true;
+        let d = distance_to_positive(&grid, &labels);
+        assert_eq!(d[grid.index(1, 1)], 0);
+        assert_eq!(d[grid.index(0, 0)], 1);
+        assert_eq!(d[grid.index(2, 2)], 1);
+        assert_eq!(d[grid.index(1, 4)], 2); // 3 from (1,1), 2 from (3,4)
+        assert_eq!(d[grid.index(4, 0)], 3);
+        assert_eq!(d[grid.index(3, 4)], 0);
+        assert_eq!(d[grid.index(0, 3)], 2);
+    }
 }
