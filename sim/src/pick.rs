@@ -471,18 +471,34 @@ pub fn plan(sim: &Sim, options: &PickOptions) -> Result<GraspPlan, SimError> {
         // Lifted: straight up; if the hand cannot keep its approach that
         // high (a 5-dof arm's workspace is small), tilt it towards level.
         let up = target.position + Vector3::z() * options.lift;
-        let mut lifted = None;
-        for tilt in 0..=6 {
+        let level = Vector3::new(target.approach.x, target.approach.y, 0.0);
+        let level = if level.norm() > 1e-6 {
+            level.normalize()
+        } else {
+            Vector3::new(up.x, up.y, 0.0).normalize()
+        };
+        let towards_level = (0..=6).map(|tilt| {
             let s = tilt as f64 / 6.0;
-            let level = Vector3::new(target.approach.x, target.approach.y, 0.0);
-            let level = if level.norm() > 1e-6 {
-                level.normalize()
-            } else {
-                Vector3::new(up.x, up.y, 0.0).normalize()
-            };
-            let a = target.approach.into_inner() * (1.0 - s) + level * s;
+            (up, target.approach.into_inner() * (1.0 - s) + level * s)
+        });
+        // A hand already level that cannot stay level that high (a book's
+        // edge): pitch it, pulled in towards the base, which a 5-dof arm
+        // reaches higher. Up first, so that a held book's far side rises
+        // instead of swinging down towards its support.
+        let pitched = [0.0, 0.1, 0.2].into_iter().flat_map(|pull: f64| {
+            [
+                15.0, 30.0, 45.0, 60.0, -15.0, -30.0, -45.0, -60.0, -75.0, -90.0,
+            ]
+            .into_iter()
+            .map(move |deg: f64| {
+                let t = deg.to_radians();
+                (up - level * pull, level * t.cos() + Vector3::z() * t.sin())
+            })
+        });
+        let mut lifted = None;
+        for (position, a) in towards_level.chain(pitched) {
             let t = GraspTarget {
-                position: up,
+                position,
                 approach: Unit::new_normalize(a),
                 closing: None,
             };
@@ -790,6 +806,7 @@ pub fn placed_for_pick(
             let (s, c) = deg.to_radians().sin_cos();
             PLACEMENTS.map(|f| [f * reach * c, f * reach * s])
         })
+        .chain(aligned_spots(robot, options, reach))
         .filter(|&xy| on_table(xy));
     let mut last = None;
     for xy in spots {
@@ -802,6 +819,64 @@ pub fn placed_for_pick(
         }
     }
     Err(last.unwrap_or_else(|| SimError::BadOption("no placement tried".into())))
+}
+
+/// Spots where one of the object's grasp labels that is approached level
+/// (a book's edges) has its approach pointing straight away from the base,
+/// from 0.4 to 1.0 of the reach; the label whose approach is nearest the
+/// straight-ahead direction first. A 5-dof arm holds its hand level only
+/// pointing outwards, so a level grasp whose direction the object's
+/// (seeded) yaw fixes is reachable only on that ray. Empty when no label is
+/// approached level or the scene cannot be built.
+const ALIGNED_STEPS: usize = 24;
+
+fn aligned_spots(
+    robot: &kinematics::Robot,
+    options: &crate::SimOptions,
+    reach: f64,
+) -> Vec<[f64; 2]> {
+    let nominal = options
+        .world
+        .object_xy
+        .unwrap_or_else(|| crate::world::default_object_xy(robot));
+    let mut o = options.clone();
+    o.world.object_xy = Some(nominal);
+    let Ok(sim) = Sim::new(robot.clone(), o) else {
+        return Vec::new();
+    };
+    let Some(pose) = sim.object_pose(0) else {
+        return Vec::new();
+    };
+    // (|azimuth of the approach|, its direction, label centre - placement)
+    let mut rays: Vec<(f64, Vector3<f64>, [f64; 2])> = Vec::new();
+    for label in &sim.world.objects[0].model.grasps {
+        let l = label.transformed(&pose);
+        let flat = Vector3::new(l.approach.x, l.approach.y, 0.0);
+        if flat.norm() < 0.7 {
+            continue;
+        }
+        let dir = flat.normalize();
+        let c = l.centre();
+        // The yaw and the jitter do not depend on where the object is put,
+        // so the label keeps this offset from the placement.
+        rays.push((
+            dir.y.atan2(dir.x).abs(),
+            dir,
+            [c.x - nominal[0], c.y - nominal[1]],
+        ));
+    }
+    rays.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Finer than PLACEMENTS: a level hand and its pre-grasp, a standoff
+    // closer to the base, must both lie in the narrow band of distances
+    // where the arm can hold its hand level.
+    rays.iter()
+        .flat_map(|&(_, dir, offset)| {
+            (0..=ALIGNED_STEPS).map(move |k| {
+                let f = 0.4 + 0.6 * k as f64 / ALIGNED_STEPS as f64;
+                [f * reach * dir.x - offset[0], f * reach * dir.y - offset[1]]
+            })
+        })
+        .collect()
 }
 
 /// The scene a scripted pick of `class` uses: the table, except for a book,

@@ -67,6 +67,9 @@ impl FromStr for ObjectSpec {
     }
 }
 
+/// How many instances of a class are drawn looking for one the arm can lift.
+const PAYLOAD_DRAWS: u64 = 64;
+
 impl ObjectSpec {
     /// The model: a class instance for `seed`, or the file.
     pub fn model(&self, seed: u64) -> Result<ObjectModel, SimError> {
@@ -76,6 +79,37 @@ impl ObjectSpec {
                 name: p.display().to_string(),
                 message: e.to_string(),
             }),
+        }
+    }
+
+    /// [`ObjectSpec::model`] for an arm that carries at most `payload` kg.
+    /// A class instance heavier than that (a large book for the Katana's
+    /// 500 g) is no test of grasping, so another is drawn, from seeds derived
+    /// from `seed`: the same seed still gives the same object. A file is the
+    /// user's choice and is kept, with a warning.
+    pub fn model_within(&self, seed: u64, payload: f64) -> Result<ObjectModel, SimError> {
+        let mass = |m: &ObjectModel| m.mass_properties().map_or(0.0, |p| p.mass);
+        match self {
+            ObjectSpec::Class(c) => (0..PAYLOAD_DRAWS)
+                .map(|k| c.sample_seeded(seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15)))
+                .find(|m| mass(m) <= payload)
+                .ok_or_else(|| SimError::Object {
+                    name: c.name().to_string(),
+                    message: format!(
+                        "none of {PAYLOAD_DRAWS} instances drawn from seed {seed} is within the arm's payload of {payload} kg"
+                    ),
+                }),
+            ObjectSpec::File(p) => {
+                let m = self.model(seed)?;
+                if mass(&m) > payload {
+                    tracing::warn!(
+                        "{}: {:.3} kg is more than the arm's payload of {payload} kg; the lift will likely fault",
+                        p.display(),
+                        mass(&m)
+                    );
+                }
+                Ok(m)
+            }
         }
     }
 
@@ -352,7 +386,9 @@ impl World {
             x0 + rng.gen_range(-0.02..0.02),
             y0 + rng.gen_range(-0.02..0.02),
         );
-        let target = opts.object.model(opts.seed)?;
+        let target = opts
+            .object
+            .model_within(opts.seed, robot.config().driver.payload)?;
 
         let mut fixtures = Vec::new();
         // (model, x, y, support height, pose if already chosen)
@@ -390,7 +426,10 @@ impl World {
                 let others = [ObjectClass::Mug, ObjectClass::Plate, ObjectClass::Bowl];
                 for (k, dy) in objects::fixtures::RACK_SLOTS_Y[1..].iter().enumerate() {
                     let c = others[rng.gen_range(0..others.len())];
-                    let m = c.sample_seeded(opts.seed.wrapping_add(1000 + k as u64));
+                    let m = ObjectSpec::Class(c).model_within(
+                        opts.seed.wrapping_add(1000 + k as u64),
+                        robot.config().driver.payload,
+                    )?;
                     placements.push((m, x0, y0 + dy, floor, None));
                 }
             }
@@ -720,6 +759,31 @@ fn inscribed_square(corners: &[Vector3<f64>], normal: &Vector3<f64>) -> Option<S
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_class_instance_is_drawn_within_the_payload_the_same_for_a_seed() {
+        let mass = |m: &ObjectModel| m.mass_properties().unwrap().mass;
+        let book = ObjectSpec::Class(ObjectClass::Book);
+        // Seed 1's first book (about 0.68 kg) is too heavy for the Katana.
+        assert!(mass(&book.model(1).unwrap()) > 0.5);
+        let light = book.model_within(1, 0.5).unwrap();
+        assert!(mass(&light) <= 0.5);
+        assert_eq!(
+            mass(&light),
+            mass(&book.model_within(1, 0.5).unwrap()),
+            "the same seed draws the same book"
+        );
+        // An instance already light enough is the seed's own.
+        assert_eq!(
+            mass(&book.model_within(1, 10.0).unwrap()),
+            mass(&book.model(1).unwrap())
+        );
+        let err = book.model_within(1, 1e-3).unwrap_err().to_string();
+        assert!(
+            err.contains("book") && err.contains("payload of 0.001 kg"),
+            "{err}"
+        );
+    }
 
     #[test]
     fn the_square_in_a_round_foot_reaches_its_rim() {

@@ -24,7 +24,6 @@ const KNOWN_FAILURES: &[(&str, &str, &str)] = &[
     ("stair1", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     ("stair2", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     ("stair1", "spoon", "flat on the table, 2-3 mm thick: the closing plates pass over it (Sec. 6.3: spoons)"),
-    ("stair1", "book", "its fore-edge on the box needs a level approach 10-17 cm up; at no placement tried does the Katana's IK reach it (best miss 9 cm, 0.31 rad)"),
 ];
 
 fn known(robot: &str, class: ObjectClass) -> Option<&'static str> {
@@ -91,9 +90,10 @@ fn scripted_grasps_succeed_except_where_physics_says_no() {
             "{robot}: {training}/5 training, {novel}/{} novel",
             ObjectClass::novel().count()
         );
-        // The floor reached so far (the issue asks for all training classes
-        // and 12 novel ones; see KNOWN_FAILURES for the gap).
-        let (t_min, n_min) = if *robot == "stair1" { (4, 12) } else { (5, 13) };
+        // Every training class, and of the novel ones 12 (the issue's
+        // floor) on STAIR 1 and 13 on STAIR 2; KNOWN_FAILURES says why the
+        // rest cannot succeed.
+        let (t_min, n_min) = if *robot == "stair1" { (5, 12) } else { (5, 13) };
         assert!(training >= t_min, "{robot}: {training} training classes");
         assert!(novel >= n_min, "{robot}: {novel} novel classes");
     }

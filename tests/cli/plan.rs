@@ -110,8 +110,9 @@ fn unreachable_and_malformed_grasps_are_refused_with_the_reason() {
 
 #[test]
 fn a_scripted_pick_no_placement_can_reach_names_the_object_scene_and_robot() {
-    // The Katana cannot reach a book's overhanging edge anywhere it is put
-    // (sim/tests/grasps.rs, KNOWN_FAILURES).
+    // The Katana holds its hand level only in a narrow band of distances,
+    // and none of the edges of seed 0's book on its box lies in it wherever
+    // the book is put (seed 1's does: sim/tests/grasps.rs).
     let out = Command::new(env!("CARGO_BIN_EXE_stair"))
         .args([
             "sim", "--robot", "stair1", "--object", "book", "--scene", "boxes",

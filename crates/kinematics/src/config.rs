@@ -197,6 +197,8 @@ pub struct DriverConfig {
     pub status_rate_hz: f64,
     /// Where the arm rests at start-up and between picks, radians.
     pub home: Vec<f64>,
+    /// The most the arm carries in its hand, kg (the vendor's payload).
+    pub payload: f64,
 }
 
 /// A whole robot file.
@@ -475,6 +477,7 @@ impl RobotConfig {
             }
         }
         positive("driver.status_rate_hz", self.driver.status_rate_hz)?;
+        positive("driver.payload", self.driver.payload)?;
         if self.driver.home.len() != self.joints.len() {
             return Err(bad(
                 "driver.home".into(),

@@ -223,6 +223,20 @@ fn a_missing_key_is_named_with_its_file() {
 }
 
 #[test]
+fn the_payload_is_required_and_positive() {
+    let msg = parse_err(&STAIR1.replacen("payload = 0.5\n", "", 1));
+    assert!(
+        msg.contains("key `driver`") && msg.contains("missing field `payload`"),
+        "{msg}"
+    );
+    let msg = parse_err(&STAIR1.replacen("payload = 0.5", "payload = -1.0", 1));
+    assert!(
+        msg.contains("driver.payload") && msg.contains("a positive number"),
+        "{msg}"
+    );
+}
+
+#[test]
 fn lower_above_upper_is_refused() {
     // Drop the vendor line so that the order check itself is exercised.
     let text = STAIR1

@@ -27,7 +27,12 @@ mod density {
     pub const CARDBOARD: f64 = 700.0;
     pub const TAPE: f64 = 1000.0;
     pub const COPPER_WIRE: f64 = 4000.0;
-    pub const HORN: f64 = 1300.0;
+    /// A powder horn's body as a solid: horn (1300) about 3 mm thick around
+    /// a hollow bore, about a third of the volume.
+    pub const HOLLOW_HORN: f64 = 430.0;
+    /// A horn's end caps as solids: a wooden plug (600) faced with 1 mm of
+    /// brass over their 8 mm.
+    pub const BRASS_FACED_PLUG: f64 = 1600.0;
     /// A phone's average density (glass, aluminium, battery).
     pub const PHONE: f64 = 2300.0;
 }
@@ -637,16 +642,28 @@ fn book(rng: &mut impl Rng) -> Draft {
         pages_mat,
         density::PAPER,
     );
-    // The fore-edge (opposite the spine), middle third: fingers close across
-    // the thickness.
-    let x = w / 2.0 - t / 2.0;
-    d.grasps.push(GraspLabel::segment(
-        Point3::new(x, -l / 6.0, t / 2.0),
-        Point3::new(x, l / 6.0, t / 2.0),
-        t / 2.0,
-        -Vector3::x(),
-        Vector3::z(),
-    ));
+    // A closed book is grasped at an edge, the fingers closing across its
+    // thickness (Appendix): the middle third of each edge, the fore-edge
+    // (opposite the spine) first, then the head and tail, then the spine.
+    // Every edge is labelled so that a 5-dof arm, which can hold its hand
+    // level only pointing away from its base, has an edge facing it
+    // whatever the book's yaw.
+    let (x, y) = (w / 2.0 - t / 2.0, l / 2.0 - t / 2.0);
+    let edges = [
+        ([x, -l / 6.0], [x, l / 6.0], -Vector3::x()),
+        ([-w / 6.0, y], [w / 6.0, y], -Vector3::y()),
+        ([-w / 6.0, -y], [w / 6.0, -y], Vector3::y()),
+        ([-x, -l / 6.0], [-x, l / 6.0], Vector3::x()),
+    ];
+    for ([ax, ay], [bx, by], approach) in edges {
+        d.grasps.push(GraspLabel::segment(
+            Point3::new(ax, ay, t / 2.0),
+            Point3::new(bx, by, t / 2.0),
+            t / 2.0,
+            approach,
+            Vector3::z(),
+        ));
+    }
     d.resting = vec![
         RestingPose {
             weight: 0.6,
@@ -1268,7 +1285,7 @@ fn power_horn(rng: &mut impl Rng) -> Draft {
         meshgen::tube(&path, radius, 28),
         Material::glossy(horn, 0.35, 30.0, 0.03)
             .with_texture(noise(horn, horn * 0.7, 60.0, rng), Mapping::Uv),
-        density::HORN,
+        density::HOLLOW_HORN,
     );
     // Brass caps at both ends.
     let cap = |p: Point3<f64>, dir: Vector3<f64>, r: f64| {
@@ -1283,13 +1300,13 @@ fn power_horn(rng: &mut impl Rng) -> Draft {
         "mouth cap",
         cap(end, end_dir, r_mouth * 1.05),
         brass.clone(),
-        density::BRASS,
+        density::BRASS_FACED_PLUG,
     );
     d.part(
         "tip cap",
         cap(path[0], Vector3::y(), r_tip * 1.1),
         brass,
-        density::BRASS,
+        density::BRASS_FACED_PLUG,
     );
     let mid = sweep / 2.0;
     let c = Point3::new(bend * mid.cos(), bend * mid.sin(), 0.0);
