@@ -169,7 +169,11 @@ pub struct ImageLabel {
     /// projected axis.
     pub angle: f64,
     /// False when the direction that defines θ points nearly along the
-    /// viewing ray (θ is then ill-defined).
+    /// viewing ray (θ is then ill-defined), or when the fingers close
+    /// vertically (across a flat book's thickness): the Appendix's θ is the
+    /// wrist's turn about the vertical, which no such grasp has, and as a
+    /// training target it would pull every edge's angle towards the image's
+    /// vertical.
     pub angle_reliable: bool,
 }
 
@@ -624,5 +628,6 @@ fn image_angle(cam: &PinholeCamera, g: &GraspLabel) -> (f64, bool) {
     let z = cam.to_camera(&c).z.max(1e-6);
     // Fronto-parallel, the 2 cm step would span this many pixels.
     let full = 2.0 * step * k.fx.min(k.fy) / z;
-    (angle, v.norm() >= 0.3 * full)
+    let has_wrist_angle = g.horizontal_closing_error(0.0).is_some();
+    (angle, v.norm() >= 0.3 * full && has_wrist_angle)
 }

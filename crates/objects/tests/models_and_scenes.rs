@@ -316,6 +316,34 @@ fn image_angles_follow_the_projected_axes() {
 }
 
 #[test]
+fn a_grasp_closing_vertically_has_no_reliable_image_angle() {
+    // A book lying flat is held at an edge with the fingers closing across
+    // its thickness, straight up and down: no wrist angle about the
+    // vertical, so no orientation target, however the camera sees it.
+    let opts = small();
+    let mut vertical = 0;
+    for seed in 0..8 {
+        let s = labelled_scene(seed, &[ObjectClass::Book], &opts).unwrap();
+        for (l, g) in s.image_labels().unwrap().iter().zip(&s.grasps) {
+            if g.closing.z.abs() > 0.9 {
+                vertical += 1;
+                assert!(!l.angle_reliable, "seed {seed}: {g:?}");
+            }
+        }
+    }
+    assert!(vertical > 0, "no book lay flat in 8 seeds");
+    // A pencil closes horizontally: its angles stay targets where the
+    // camera sees the closing direction well.
+    let reliable = (0..5)
+        .filter(|&seed| {
+            let s = labelled_scene(seed, &[ObjectClass::Pencil], &opts).unwrap();
+            s.image_labels().unwrap()[0].angle_reliable
+        })
+        .count();
+    assert!(reliable >= 3, "{reliable} of 5 pencils");
+}
+
+#[test]
 fn a_closing_direction_is_judged_modulo_pi_and_across_a_round_axis() {
     use nalgebra::{Point3, Vector3};
     use objects::GraspLabel;
