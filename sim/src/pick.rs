@@ -806,7 +806,8 @@ pub fn placed_for_pick(
             let (s, c) = deg.to_radians().sin_cos();
             PLACEMENTS.map(|f| [f * reach * c, f * reach * s])
         })
-        .chain(aligned_spots(robot, options, reach))
+        // Built only when the usual spots fail: it costs a scene.
+        .chain(std::iter::once_with(|| aligned_spots(robot, options, reach)).flatten())
         .filter(|&xy| on_table(xy));
     let mut last = None;
     for xy in spots {
@@ -821,6 +822,9 @@ pub fn placed_for_pick(
     Err(last.unwrap_or_else(|| SimError::BadOption("no placement tried".into())))
 }
 
+/// Placements tried along each ray of [`aligned_spots`].
+const ALIGNED_STEPS: usize = 24;
+
 /// Spots where one of the object's grasp labels that is approached level
 /// (a book's edges) has its approach pointing straight away from the base,
 /// from 0.4 to 1.0 of the reach; the label whose approach is nearest the
@@ -828,8 +832,6 @@ pub fn placed_for_pick(
 /// pointing outwards, so a level grasp whose direction the object's
 /// (seeded) yaw fixes is reachable only on that ray. Empty when no label is
 /// approached level or the scene cannot be built.
-const ALIGNED_STEPS: usize = 24;
-
 fn aligned_spots(
     robot: &kinematics::Robot,
     options: &crate::SimOptions,

@@ -88,6 +88,8 @@ impl ObjectSpec {
     /// from `seed`: the same seed still gives the same object. A file is the
     /// user's choice and is kept, with a warning.
     pub fn model_within(&self, seed: u64, payload: f64) -> Result<ObjectModel, SimError> {
+        // A model whose mass cannot be computed fails later, where the
+        // world builds its bodies, with the part named.
         let mass = |m: &ObjectModel| m.mass_properties().map_or(0.0, |p| p.mass);
         match self {
             ObjectSpec::Class(c) => (0..PAYLOAD_DRAWS)
@@ -101,11 +103,11 @@ impl ObjectSpec {
                 }),
             ObjectSpec::File(p) => {
                 let m = self.model(seed)?;
-                if mass(&m) > payload {
+                let kg = mass(&m);
+                if kg > payload {
                     tracing::warn!(
-                        "{}: {:.3} kg is more than the arm's payload of {payload} kg; the lift will likely fault",
-                        p.display(),
-                        mass(&m)
+                        "{}: {kg:.3} kg is more than the arm's payload of {payload} kg; the lift will likely fault",
+                        p.display()
                     );
                 }
                 Ok(m)
