@@ -249,3 +249,33 @@ fn dump_of_a_missing_file_or_bad_regex_is_a_clear_error() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("not a valid regular expression"));
 }
+
+#[test]
+fn dump_into_a_reader_that_stops_early_ends_quietly() {
+    use std::io::Read;
+    let dir = common::tempdir();
+    let log = dir.path().join("long.lcmlog");
+    let mut w = LogWriter::create(&log).unwrap();
+    // Far more than a pipe buffer holds, so the dump is still writing when
+    // the reader goes away (as with `stair log dump FILE | head`).
+    for i in 0..2000 {
+        w.write(i, "CAMERA", &small_image((i % 200) as u8).encode().unwrap())
+            .unwrap();
+    }
+    w.close().unwrap();
+    let mut child = std::process::Command::new(common::STAIR)
+        .args(["log", "dump", &path_str(&log)])
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 100];
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+    // The read end is closed here.
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?}: {stderr}", out.status);
+    assert!(!stderr.contains("Error"), "{stderr}");
+    assert!(first.starts_with(b"{\"channel\":\"CAMERA\""));
+}

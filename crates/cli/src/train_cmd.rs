@@ -2,6 +2,7 @@
 
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
+use std::io::Write;
 use std::path::PathBuf;
 use synth::ImageRecord;
 
@@ -306,7 +307,9 @@ pub fn detect(args: &DetectArgs) -> Result<()> {
             .iter()
             .map(|c| serde_json::json!({"u": c.u, "v": c.v, "probability": c.probability, "wrist_angle": c.wrist_angle}))
             .collect();
-        println!(
+        // Not println!, which panics when the reader has gone (`| head`).
+        writeln!(
+            std::io::stdout().lock(),
             "{}",
             serde_json::json!({
                 "image": path.display().to_string(),
@@ -315,7 +318,7 @@ pub fn detect(args: &DetectArgs) -> Result<()> {
                 "grid": [d.grid.rows, d.grid.cols],
                 "candidates": candidates,
             })
-        );
+        )?;
     }
     Ok(())
 }
