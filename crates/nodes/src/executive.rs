@@ -1252,7 +1252,7 @@ impl<'a> Executive<'a> {
             ));
         }
         let mut remaining = self.ordered(hypotheses)?;
-        let mut last_failure = None;
+        let mut last_failure: Option<StepFailure> = None;
         let mut tried: Vec<[f64; 3]> = Vec::new();
         for attempt in 0..=self.cfg.retries {
             if attempt > 0 {
@@ -1267,14 +1267,14 @@ impl<'a> Executive<'a> {
                 self.go_home("returning home before planning")?
             };
             // The grasp tried, reported even if it cannot be planned.
-            *grasp = remaining[0].clone();
+            let attempted = std::mem::replace(grasp, remaining[0].clone());
             let plan = self.plan(request.request_id, &start, &remaining)?;
-            match plan.outcome {
-                plan_result_t::OUTCOME_PLANNED => {}
-                plan_result_t::OUTCOME_UNREACHABLE => {
-                    return Err(fail(pick_result_t::OUTCOME_UNREACHABLE, plan.message))
+            if plan.outcome != plan_result_t::OUTCOME_PLANNED {
+                if last_failure.is_some() {
+                    tracing::info!("executive: no retry: {}", plan.message);
+                    *grasp = attempted;
                 }
-                _ => return Err(fail(pick_result_t::OUTCOME_PLANNING_FAILED, plan.message)),
+                return Err(unplanned_outcome(&plan, last_failure));
             }
             *grasp = plan.grasp.clone();
             tried.push(plan.grasp.position);
@@ -1302,6 +1302,26 @@ impl<'a> Executive<'a> {
                 "no hypothesis left to try",
             )
         }))
+    }
+}
+
+/// How a pick ends when the planner finds no way to any hypothesis left:
+/// as the last attempt failed if there was one (its retry found nothing
+/// more to try, which the message adds), else unreachable or
+/// planning_failed as the planner said.
+fn unplanned_outcome(plan: &plan_result_t, last_failure: Option<StepFailure>) -> StepFailure {
+    match last_failure {
+        Some(last) => StepFailure {
+            message: format!(
+                "{}; then no other grasp point could be planned: {}",
+                last.message, plan.message
+            ),
+            ..last
+        },
+        None if plan.outcome == plan_result_t::OUTCOME_UNREACHABLE => {
+            fail(pick_result_t::OUTCOME_UNREACHABLE, plan.message.clone())
+        }
+        None => fail(pick_result_t::OUTCOME_PLANNING_FAILED, plan.message.clone()),
     }
 }
 
@@ -2048,6 +2068,41 @@ mod tests {
             .expect("a new image")
             .expect("decodes");
         assert_eq!(fresh.message.utime, 5);
+    }
+
+    #[test]
+    fn a_retry_with_nothing_to_plan_ends_as_the_attempt_did() {
+        let unreachable = plan_result_t {
+            outcome: plan_result_t::OUTCOME_UNREACHABLE,
+            message: "hypotheses[0]: no hand pose works for this grasp point".into(),
+            ..Default::default()
+        };
+        let failed = plan_result_t {
+            outcome: plan_result_t::OUTCOME_NO_PATH,
+            message: "no path to the pre-grasp".into(),
+            ..Default::default()
+        };
+        // A first plan that fails is the pick's outcome, as the planner said.
+        let f = unplanned_outcome(&unreachable, None);
+        assert_eq!(f.outcome, pick_result_t::OUTCOME_UNREACHABLE);
+        assert_eq!(f.message, unreachable.message);
+        let f = unplanned_outcome(&failed, None);
+        assert_eq!(f.outcome, pick_result_t::OUTCOME_PLANNING_FAILED);
+        // After an attempt slipped, the pick slipped: the retry only adds
+        // that nothing else could be planned.
+        let slipped = fail(
+            pick_result_t::OUTCOME_SLIPPED,
+            "the object was not caught: the hand closed to 0.0 mm",
+        );
+        let f = unplanned_outcome(&unreachable, Some(slipped));
+        assert_eq!(f.outcome, pick_result_t::OUTCOME_SLIPPED);
+        assert!(
+            f.message.starts_with("the object was not caught")
+                && f.message
+                    .ends_with("no hand pose works for this grasp point"),
+            "{}",
+            f.message
+        );
     }
 
     #[test]
