@@ -28,9 +28,8 @@ pub const DISPARITY_SIGMA: f64 = 0.15;
 pub const TEXTURE_THRESHOLD: f64 = 0.012;
 pub const TEXTURE_WINDOW: usize = 7;
 
-/// Fast settings for the cameras (sim frame rates); the training set's 4x4
-/// light samples keep soft shadows from turning into speckle the detector
-/// would read as texture.
+/// Fast settings for the cameras (sim frame rates), with the training set's
+/// 4x4 light samples: the soft shadows then look as in the training images.
 pub fn camera_options(seed: u64) -> RenderOptions {
     RenderOptions {
         seed,

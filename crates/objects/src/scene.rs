@@ -280,19 +280,21 @@ fn build(
     let pose = cam.pose() * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll);
     let camera = PinholeCamera::new(intrinsics, pose)?;
 
+    let footprint = ((hi.x - lo.x).hypot(hi.y - lo.y)) / 2.0;
+    let top = TableTop::random(rng, footprint);
     let mut objects = vec![model.scene_object(OBJECT_ID, object_pose)];
     let away = -Vector3::new(azim.cos(), azim.sin(), 0.0);
     let n_clutter = rng.gen_range(opts.clutter.0..=opts.clutter.1);
-    let footprint = ((hi.x - lo.x).hypot(hi.y - lo.y)) / 2.0;
     for k in 0..n_clutter {
-        if let Some(o) = clutter(rng, FIRST_CLUTTER_ID + k, &centre, footprint, &away, h) {
+        let id = FIRST_CLUTTER_ID + k;
+        if let Some(o) = clutter(rng, id, &centre, footprint, &away, h, &top) {
             objects.push(o);
         }
     }
 
     let scene = Scene {
         objects,
-        table: Some(table(rng, h)),
+        table: Some(table(rng, h, &top)),
         lights: lights(rng, &centre),
         ambient: {
             let a = rng.gen_range(0.06..0.2);
@@ -300,10 +302,13 @@ fn build(
         },
         background: {
             let wall = hsv(rng.gen(), rng.gen_range(0.0..0.3), rng.gen_range(0.4..0.85));
+            // The floor beyond the table's edge, from dark to as light as
+            // the simulator's.
+            let floor = hsv(rng.gen(), rng.gen_range(0.0..0.3), rng.gen_range(0.2..0.8));
             Background {
                 zenith: wall * 0.8,
                 horizon: wall,
-                ground: wall * 0.35,
+                ground: floor,
             }
         },
     };
@@ -340,7 +345,46 @@ fn world_bounds(model: &ObjectModel, pose: &Isometry3<f64>) -> (Point3<f64>, Poi
     (lo, hi)
 }
 
-fn table(rng: &mut ChaCha8Rng, height: f64) -> Table {
+/// Nearest a table's edge comes to the object's centre, metres.
+const TABLE_EDGE_MARGIN: f64 = 0.12;
+
+/// Where the table top lies around the object (at the origin).
+struct TableTop {
+    centre: [f64; 2],
+    half_size: [f64; 2],
+}
+
+impl TableTop {
+    /// Tables of many sizes with the object anywhere on them: a robot's
+    /// camera near the table's edge sees the edge and the floor beyond
+    /// (as STAIR 1's wrist camera does over the simulator's table), and a
+    /// detector that never saw them took them for grasps.
+    /// `footprint`: the object's half-diagonal, which stays on the table.
+    fn random(rng: &mut ChaCha8Rng, footprint: f64) -> Self {
+        let margin = TABLE_EDGE_MARGIN.max(footprint + 0.03);
+        let half_size =
+            [rng.gen_range(0.3..1.0), rng.gen_range(0.25..0.8)].map(|h: f64| h.max(margin));
+        let mut offset = |free: f64| {
+            if free > 0.0 {
+                rng.gen_range(-free..free)
+            } else {
+                0.0
+            }
+        };
+        Self {
+            centre: [offset(half_size[0] - margin), offset(half_size[1] - margin)],
+            half_size,
+        }
+    }
+
+    /// Whether a footprint of `radius` at `(x, y)` lies on the table.
+    fn holds(&self, x: f64, y: f64, radius: f64) -> bool {
+        (x - self.centre[0]).abs() + radius <= self.half_size[0]
+            && (y - self.centre[1]).abs() + radius <= self.half_size[1]
+    }
+}
+
+fn table(rng: &mut ChaCha8Rng, height: f64, top: &TableTop) -> Table {
     let seed = rng.gen();
     let material = match rng.gen_range(0..10) {
         // Wood of several tones.
@@ -391,8 +435,8 @@ fn table(rng: &mut ChaCha8Rng, height: f64) -> Table {
     Table {
         id: TABLE_ID,
         height,
-        centre: [0.0, 0.0],
-        half_size: [rng.gen_range(0.6..1.0), rng.gen_range(0.45..0.8)],
+        centre: top.centre,
+        half_size: top.half_size,
         material,
     }
 }
@@ -450,6 +494,7 @@ fn clutter(
     footprint: f64,
     away: &Vector3<f64>,
     table_height: f64,
+    top: &TableTop,
 ) -> Option<SceneObject> {
     let lateral = Vector3::new(-away.y, away.x, 0.0);
     let colour = hsv(rng.gen(), rng.gen_range(0.2..0.9), rng.gen_range(0.25..0.9));
@@ -492,7 +537,7 @@ fn clutter(
         let side = rng.gen_range(-0.3..0.3);
         let p = centre.coords + away * (footprint + radius + along) + lateral * side;
         let gap = Vector3::new(p.x - centre.x, p.y - centre.y, 0.0).norm();
-        if gap > footprint + radius + 0.02 {
+        if gap > footprint + radius + 0.02 && top.holds(p.x, p.y, radius) {
             return Some(SceneObject {
                 id,
                 pose: Isometry3::from_parts(

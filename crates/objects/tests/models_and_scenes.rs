@@ -405,3 +405,48 @@ fn grasp_heights_are_above_the_table_and_reproducible() {
     assert!(mean(&pencils) < mean(&mugs), "{pencils:?} vs {mugs:?}");
     assert_eq!(h, objects::grasp_heights(&classes, 10, 3));
 }
+
+#[test]
+fn objects_stand_on_tables_whose_edges_some_views_see() {
+    let opts = SceneOptions::default();
+    let scenes = 40;
+    let mut past_the_edge = 0;
+    for seed in 0..scenes {
+        let s = labelled_scene(seed, &ObjectClass::TRAINING, &opts).unwrap();
+        let t = s.scene.table.as_ref().unwrap();
+        let on_table = |x: f64, y: f64| {
+            (x - t.centre[0]).abs() <= t.half_size[0] && (y - t.centre[1]).abs() <= t.half_size[1]
+        };
+        for o in &s.scene.objects {
+            let p = o.pose.translation.vector;
+            assert!(
+                on_table(p.x, p.y),
+                "seed {seed}: object {} off the table",
+                o.id
+            );
+        }
+        // Where the image's border rays meet the table's plane.
+        let (w, h) = (opts.width as f64, opts.height as f64);
+        let border = (0..=8).flat_map(|i| {
+            let f = i as f64 / 8.0;
+            [(f * w, 0.0), (f * w, h), (0.0, f * h), (w, f * h)]
+        });
+        let sees_floor = border.into_iter().any(|(u, v)| {
+            let r = s.camera.ray(u.min(w - 0.5), v.min(h - 0.5));
+            let d = r.direction.into_inner();
+            // A ray level or upwards never meets the table.
+            d.z >= -1e-9 || {
+                let l = (t.height - r.origin.z) / d.z;
+                let p = r.origin + d * l;
+                !on_table(p.x, p.y)
+            }
+        });
+        past_the_edge += sees_floor as usize;
+    }
+    // A robot's camera sees the table's edge (STAIR 1's wrist camera does in
+    // the simulator), so most training images must show it too.
+    assert!(
+        past_the_edge >= scenes as usize / 2,
+        "{past_the_edge} of {scenes} views see past the table's edge"
+    );
+}

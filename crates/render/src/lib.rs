@@ -10,9 +10,10 @@
 //! * Output ([`Rendered`]): sRGB [`image::RgbImage`], exact [`DepthImage`]
 //!   (camera-frame z in metres, NaN for no hit) and [`IdImage`] (object ids,
 //!   0 = nothing hit).
-//! * Rows render in parallel with rayon; each pixel's random numbers (area
-//!   light samples, anti-aliasing jitter) are seeded from (seed, x, y), so
-//!   images are byte-identical for a seed whatever the thread count.
+//! * Rows render in parallel with rayon; each pixel's anti-aliasing jitter
+//!   is seeded from (seed, x, y) and the area lights' sample pattern from
+//!   the seed alone, so images are byte-identical for a seed whatever the
+//!   thread count.
 //!
 //! Shadow rays through transparent parts are not refracted: each
 //! transparent part crossed multiplies the light by its transparency and by
@@ -57,18 +58,21 @@ pub enum RenderError {
 }
 
 /// How to render. The defaults are the training-set settings: one ray per
-/// pixel, 4x4 samples per area light, five bounces. Fewer light samples
-/// leave speckle in soft shadows, and the texture filters of Sec. 3.3 read
-/// speckle as texture: a model trained on it fires on any penumbra (such as
-/// the arm's own shadow in the simulator's views).
+/// pixel, 4x4 samples per area light, five bounces. Every pixel samples an
+/// area light at the same points, so a soft shadow is smooth steps, not
+/// speckle: the texture filters of Sec. 3.3 read speckle as texture, and a
+/// model trained on it fires on any penumbra (such as the arm's own shadow
+/// in the simulator's views). More samples make the steps finer.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RenderOptions {
-    /// Seeds the per-pixel random numbers.
+    /// Seeds the random numbers: the antialiasing jitter of each pixel and
+    /// the area lights' sample pattern.
     pub seed: u64,
     /// n: each pixel averages n x n jittered camera rays (1 = the pixel
     /// centre only).
     pub antialias: u32,
-    /// n: each rectangle light is sampled on an n x n jittered grid.
+    /// n: each rectangle light is sampled on an n x n jittered grid (the
+    /// same grid at every pixel).
     pub area_light_samples: u32,
     /// Bound on reflection/refraction recursion (0 = direct light only).
     pub max_depth: u32,

@@ -72,8 +72,8 @@ pub enum Light {
     },
     /// A rectangle emitting from the side `half_u × half_v` points to, with
     /// total intensity `intensity` (a distant rectangle acts like a point
-    /// light of the same intensity). Sampled on a stratified jittered grid:
-    /// soft shadows.
+    /// light of the same intensity). Sampled on a stratified jittered grid,
+    /// the same at every pixel: soft shadows without speckle.
     Rect {
         centre: Point3<f64>,
         half_u: Vector3<f64>,

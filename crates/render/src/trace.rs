@@ -209,6 +209,16 @@ impl PixelRng {
     }
 }
 
+/// The jitter of an area light's sample (i, j) within its cell: the same at
+/// every pixel of an image. A penumbra is then k x k faint even steps; a
+/// jitter drawn per pixel left it speckled, and the texture filters of
+/// Sec. 3.3 read speckle as texture, so the detector fired on the shadows
+/// of the simulated arm's base and inside mugs.
+fn light_jitter(seed: u64, i: u32, j: u32) -> (f32, f32) {
+    let mut rng = PixelRng::new(seed ^ 0x005e_ed0f_1195, i, j);
+    (rng.next_f32(), rng.next_f32())
+}
+
 fn uses_uv(m: &Material) -> bool {
     !matches!(m.texture, crate::Texture::Solid(_))
 }
@@ -602,7 +612,7 @@ impl<'a> PreparedScene<'a> {
                     radiance,
                 } => {
                     // Soft shadows matter where the camera looks; hits of
-                    // reflected and refracted rays take one jittered sample.
+                    // reflected and refracted rays take one sample.
                     let k = if depth == 0 {
                         opts.area_light_samples.max(1)
                     } else {
@@ -611,8 +621,9 @@ impl<'a> PreparedScene<'a> {
                     let per = *radiance * (1.0 / (k * k) as f32);
                     for i in 0..k {
                         for j in 0..k {
-                            let su = 2.0 * (i as f32 + ctx.rng.next_f32()) / k as f32 - 1.0;
-                            let sv = 2.0 * (j as f32 + ctx.rng.next_f32()) / k as f32 - 1.0;
+                            let (ju, jv) = light_jitter(opts.seed, i, j);
+                            let su = 2.0 * (i as f32 + ju) / k as f32 - 1.0;
+                            let sv = 2.0 * (j as f32 + jv) / k as f32 - 1.0;
                             let p = *centre + *half_u * su + *half_v * sv;
                             let d = p - hit.point;
                             let dist2 = d.length_squared();

@@ -349,3 +349,59 @@ fn pngs_are_written_and_read_back() {
         .unwrap_err();
     assert!(e.to_string().contains("missing/dir"), "{e}");
 }
+
+#[test]
+fn a_soft_shadow_is_smooth_not_speckled() {
+    // A plain table, a ball and a large panel light above: a wide penumbra.
+    let mut scene = ball_scene(Material::matte(Rgb::grey(0.8)));
+    scene.table.as_mut().unwrap().material = Material::matte(Rgb::grey(0.6));
+    scene.lights = vec![Light::Rect {
+        centre: Point3::new(0.05, 0.02, 0.6),
+        half_u: Vector3::new(0.2, 0.0, 0.0),
+        half_v: Vector3::new(0.0, -0.2, 0.0),
+        colour: Rgb::WHITE,
+        intensity: 0.5,
+    }];
+    let cam = PinholeCamera::look_at(
+        Intrinsics::from_fov(96, 96, 60f64.to_radians()),
+        Point3::new(0.05, 0.02, 0.5),
+        Point3::new(0.05, 0.02, 0.0),
+        Vector3::y(),
+    )
+    .unwrap();
+    let out = render(&scene, &cam, &RenderOptions::default()).unwrap();
+    let grey = |x: u32, y: u32| {
+        let p = out.rgb.get_pixel(x, y).0;
+        (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0
+    };
+    let table: Vec<f64> = (0..96)
+        .flat_map(|y| (0..96).map(move |x| (x, y)))
+        .filter(|&(x, y)| out.ids.get(x, y) == Some(TABLE_ID))
+        .map(|(x, y)| grey(x, y))
+        .collect();
+    let lit = table.iter().cloned().fold(f64::MIN, f64::max);
+    let umbra = table.iter().cloned().fold(f64::MAX, f64::min);
+    // Table pixels in the penumbra (between the umbra's and the lit table's
+    // brightness) with table on both sides: their second difference is
+    // near zero on a smooth ramp and large on speckle.
+    let (mut bumps, mut n) = (0.0, 0);
+    for y in 0..96 {
+        for x in 1..95 {
+            let table = |x| out.ids.get(x, y) == Some(TABLE_ID);
+            let g = grey(x, y);
+            if table(x - 1) && table(x) && table(x + 1) && g > umbra + 5.0 && g < lit - 5.0 {
+                bumps += (grey(x + 1, y) - 2.0 * g + grey(x - 1, y)).abs();
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 200, "{n} penumbra pixels (lit {lit}, umbra {umbra})");
+    // The texture filters of Sec. 3.3 read pixel-to-pixel noise as texture,
+    // and the detector fired on it. Here a smooth penumbra measures 0.7 grey
+    // levels; light samples jittered per pixel measured 3.3.
+    let mean_bump = bumps / n as f64;
+    assert!(
+        mean_bump < 1.5,
+        "penumbra speckle: second differences of {mean_bump:.2} grey levels"
+    );
+}
