@@ -179,9 +179,11 @@ pub struct PreparedScene<'a> {
 }
 
 /// Per-thread counters and random numbers for one pixel's rays.
-struct Ctx {
+struct Ctx<'p> {
     rng: PixelRng,
     stats: RenderStats,
+    /// [`light_jitter`] of each area-light sample (i, j) at `i * k + j`.
+    light_pattern: &'p [(f32, f32)],
 }
 
 /// SplitMix64, seeded per pixel from (seed, x, y): the image does not depend
@@ -621,7 +623,7 @@ impl<'a> PreparedScene<'a> {
                     let per = *radiance * (1.0 / (k * k) as f32);
                     for i in 0..k {
                         for j in 0..k {
-                            let (ju, jv) = light_jitter(opts.seed, i, j);
+                            let (ju, jv) = ctx.light_pattern[(i * k + j) as usize];
                             let su = 2.0 * (i as f32 + ju) / k as f32 - 1.0;
                             let sv = 2.0 * (j as f32 + jv) / k as f32 - 1.0;
                             let p = *centre + *half_u * su + *half_v * sv;
@@ -799,6 +801,10 @@ impl<'a> PreparedScene<'a> {
         let k = *camera.intrinsics();
         let mut stats = RenderStats::default();
         let aa = opts.antialias.max(1);
+        let n = opts.area_light_samples.max(1);
+        let light_pattern: Vec<_> = (0..n)
+            .flat_map(|i| (0..n).map(move |j| light_jitter(opts.seed, i, j)))
+            .collect();
         for x in 0..k.width {
             let mut ctx = Ctx {
                 rng: PixelRng::new(opts.seed, x, y),
@@ -806,6 +812,7 @@ impl<'a> PreparedScene<'a> {
                     pixels: 1,
                     ..Default::default()
                 },
+                light_pattern: &light_pattern,
             };
             let (u, v) = (x as f64, y as f64);
             // Depth and id come from the exact pixel-centre ray.
