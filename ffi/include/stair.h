@@ -229,8 +229,8 @@ void stair_model_free(StairModel *model);
 
 /**
  * Finds grasp candidates in `image` seen by `camera` (whose width and
- * height must equal the image's): patch features, Eq. 2, Eq. 1, the patches
- * with probability above `threshold` (0.1 in the paper) best first.
+ * height must equal the image's): patch features, Eq. 2, the model's
+ * context stage if it has one, Eq. 1, the patches with probability above `threshold` (0.1 in the paper) best first.
  * `object_class` selects a class-specific model if the file has one (NULL:
  * the general model). On success `*out` owns the result; free it with
  * `stair_detection_free`.

@@ -40,6 +40,13 @@ pub struct TrainArgs {
     /// (see `learn::Standardizer`) that is the default.
     #[arg(long)]
     raw_energies: bool,
+    /// Fit Eq. 2 alone, without the context stage on its map
+    /// (`learn::context`) that is the default.
+    #[arg(long)]
+    no_context: bool,
+    /// The context stage's window radius, in patches.
+    #[arg(long, default_value_t = learn::context::DEFAULT_RADIUS)]
+    context_radius: usize,
 }
 
 #[derive(clap::Args)]
@@ -206,12 +213,23 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         },
         ..Default::default()
     };
-    let models = learn::train(
+    let mut models = learn::train(
         &data,
         detector::model_layout(&extractor()),
         &manifest.hash,
         &cfg,
     )?;
+    drop(rows);
+    if !args.no_context {
+        let params = learn::ContextParams {
+            radius: args.context_radius,
+            negatives_per_image: args.negatives_per_image,
+            logistic: cfg.params.logistic.clone(),
+            seed: args.seed,
+        };
+        fit_context_stages(args, &fit, &mut models, &params, start)?;
+        models.training.context = Some(params);
+    }
     models
         .save(&args.out)
         .with_context(|| format!("saving the model to {}", args.out.display()))?;
@@ -231,6 +249,51 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         println!("held-out: each image's class-specific model");
         let scores = detector::score(&args.data, &held, detector::DEFAULT_PATCH, &models, true)?;
         print_metrics(&scores)?;
+    }
+    Ok(())
+}
+
+/// Fits the context stage of the general model on its maps of the training
+/// images, and with `--per-class` each class model's on its class's images.
+fn fit_context_stages(
+    args: &TrainArgs,
+    fit: &[ImageRecord],
+    models: &mut learn::ModelSet,
+    params: &learn::ContextParams,
+    start: std::time::Instant,
+) -> Result<()> {
+    let total = fit.len();
+    let progress = |n: usize| {
+        if n.is_multiple_of(500) || n == total {
+            eprintln!("  {n}/{total} maps, {:.1} s", start.elapsed().as_secs_f64());
+        }
+    };
+    let per_class = !models.per_class.is_empty();
+    eprintln!("fitting the context stages on the first stage's maps ...");
+    let images = detector::context_images(
+        &args.data,
+        fit,
+        detector::DEFAULT_PATCH,
+        models,
+        per_class,
+        progress,
+    )?;
+    let general: Vec<learn::ContextImage> = images.iter().map(|m| m.general.clone()).collect();
+    models.general.context = Some(
+        learn::fit_context(&general, params, 0, 0).context("the general model's context stage")?,
+    );
+    drop(general);
+    for (name, model) in models.per_class.iter_mut() {
+        let maps: Vec<learn::ContextImage> = images
+            .iter()
+            .filter(|m| &m.class == name)
+            .filter_map(|m| m.class_model.clone())
+            .collect();
+        let stream = learn::sampling::stream_id(name);
+        model.context = Some(
+            learn::fit_context(&maps, params, stream, 0)
+                .with_context(|| format!("the {name} model's context stage"))?,
+        );
     }
     Ok(())
 }

@@ -200,10 +200,74 @@ pub fn training_rows(
     Ok(out)
 }
 
+/// One training image for the context stages: its class, and its Eq. 2 map
+/// under each model whose context stage will read it.
+pub struct ContextMaps {
+    pub class: String,
+    /// The general model's map.
+    pub general: learn::ContextImage,
+    /// The image's class model's map (with `per_class`, when the class has
+    /// a model).
+    pub class_model: Option<learn::ContextImage>,
+}
+
+/// The context stages' training images, in image order: each image's Eq. 2
+/// maps and patch labels, from one pass of feature extraction for the
+/// general model and (with `per_class`) the image's class model.
+pub fn context_images(
+    dir: &Path,
+    records: &[ImageRecord],
+    config: FeatureConfig,
+    models: &ModelSet,
+    per_class: bool,
+    progress: impl Fn(usize) + Sync,
+) -> Result<Vec<ContextMaps>, DetectError> {
+    let dims = models.layout.dims;
+    let parts = std::sync::Mutex::new(Vec::with_capacity(records.len()));
+    let failure = std::sync::Mutex::new(None);
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    for_each_image(dir, records, config, |rows| {
+        let run = || -> Result<_, DetectError> {
+            let x = Features::new(&rows.features, rows.labels.len(), dims)?;
+            let image = |probability| learn::ContextImage {
+                probability,
+                labels: rows.labels.clone(),
+                rows: rows.grid.rows as usize,
+                cols: rows.grid.cols as usize,
+            };
+            let class_model = match models.per_class.get(&rows.record.class) {
+                Some(m) if per_class => Some(image(m.predict_proba(x)?)),
+                _ => None,
+            };
+            let general = image(models.general.predict_proba(x)?);
+            Ok((
+                rows.record.index,
+                ContextMaps {
+                    class: rows.record.class.clone(),
+                    general,
+                    class_model,
+                },
+            ))
+        };
+        match run() {
+            Ok(part) => parts.lock().expect("no panic while held").push(part),
+            Err(e) => *failure.lock().expect("no panic while held") = Some(e),
+        }
+        progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+    })?;
+    if let Some(e) = failure.into_inner().expect("no panic while held") {
+        return Err(e);
+    }
+    let mut parts = parts.into_inner().expect("no panic while held");
+    parts.sort_by_key(|p| p.0);
+    Ok(parts.into_iter().map(|(_, maps)| maps).collect())
+}
+
 /// Patch-level scores of a model on a dataset, for the paper's metrics.
 #[derive(Debug, Default, Clone)]
 pub struct Scores {
-    /// Eq. 2 probability per patch, with its label and image class.
+    /// Eq. 2 probability per patch (after the context stage when the model
+    /// has one), with its label and image class.
     pub probability: Vec<f64>,
     pub labels: Vec<bool>,
     pub classes: Vec<String>,
@@ -233,7 +297,7 @@ pub fn score(
             let x = Features::new(&rows.features, rows.labels.len(), dims)?;
             let class = class_specific.then_some(rows.record.class.as_str());
             let model = models.select(class).model;
-            let p = model.predict_proba(x)?;
+            let p = model.predict_map(x, rows.grid.rows as usize, rows.grid.cols as usize)?;
             let angles = model.predict_angles(x).ok();
             let distance = distance_to_positive(&rows.grid, &rows.labels);
             Ok((
@@ -338,7 +402,8 @@ pub use locate::Candidate;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {
     pub grid: PatchGrid,
-    /// P(z = 1) per patch after Eq. 2 and the Eq. 1 smoothing, row-major.
+    /// P(z = 1) per patch after Eq. 2, the context stage (if the model has
+    /// one) and the Eq. 1 smoothing, row-major.
     pub map: Vec<f64>,
     /// Patches above the threshold, best first.
     pub candidates: Vec<Candidate>,
@@ -346,8 +411,8 @@ pub struct Detection {
     pub model: learn::ModelChoice,
 }
 
-/// Runs the detector on one RGB image: features, Eq. 2, Eq. 1, candidates
-/// above `threshold` (footnote 7's 0.1 for the locator).
+/// Runs the detector on one RGB image: features, Eq. 2, the context stage,
+/// Eq. 1, candidates above `threshold` (footnote 7's 0.1 for the locator).
 pub fn detect(
     extractor: &mut FeatureExtractor,
     models: &ModelSet,

@@ -109,4 +109,49 @@ fn a_model_trained_on_a_tiny_dataset_scores_every_patch() {
         .all(|c| c.probability > 0.1 && c.u < 96.0 && c.v < 72.0));
     let heat = detector::heat_map(&img, &d, 3);
     assert_eq!(heat.dimensions(), img.dimensions());
+
+    // The context stage, fitted on Eq. 2's maps of the same images, reads
+    // each image's whole map: scoring and detection go through it.
+    let maps = detector::context_images(
+        dir.path(),
+        &manifest.images,
+        detector::DEFAULT_PATCH,
+        &models,
+        false,
+        |_| {},
+    )
+    .unwrap();
+    assert_eq!(maps.len(), 8, "one map per image, in image order");
+    for (m, record) in maps.iter().zip(&manifest.images) {
+        assert_eq!(m.class, record.class);
+        assert_eq!((m.general.rows, m.general.cols), (7, 9));
+        assert_eq!(m.general.probability.len(), 63);
+        assert!(m.class_model.is_none(), "the model has no class models");
+    }
+    let first_stage: Vec<f64> = maps
+        .iter()
+        .flat_map(|m| m.general.probability.clone())
+        .collect();
+    assert_eq!(first_stage, scores.probability, "the maps are Eq. 2's");
+    let images: Vec<learn::ContextImage> = maps.into_iter().map(|m| m.general).collect();
+    let params = learn::ContextParams {
+        radius: 2,
+        ..Default::default()
+    };
+    let mut staged = models.clone();
+    staged.general.context = Some(learn::fit_context(&images, &params, 0, 1).unwrap());
+    let rescored = detector::score(
+        dir.path(),
+        &manifest.images,
+        detector::DEFAULT_PATCH,
+        &staged,
+        false,
+    )
+    .unwrap();
+    assert_eq!(rescored.probability.len(), scores.probability.len());
+    assert_ne!(rescored.probability, scores.probability);
+    let m2 = detector::metrics(&rescored.probability, &rescored.labels, None).unwrap();
+    assert!(m2.roc_auc > 0.8, "{m2:?}");
+    let d2 = detector::detect(&mut ex, &staged, None, &img, 0.1).unwrap();
+    assert_ne!(d2.map, d.map);
 }

@@ -2,7 +2,8 @@
 //! atomically.
 //!
 //! Loading checks, in this order, so that the first error is the most useful:
-//! the JSON parses; `format_version` is [`FORMAT_VERSION`]; `layout` equals
+//! the JSON parses; `format_version` is one this code reads
+//! ([`OLDEST_FORMAT_VERSION`] to [`FORMAT_VERSION`]); `layout` equals
 //! the layout the caller's feature extractor produces; the document has the
 //! expected shape (a `null` where a number belongs, a missing key, ... are
 //! reported with their key path); every vector has `layout.dims` entries and
@@ -13,9 +14,10 @@ use std::path::Path;
 
 use serde_json::Value;
 
+use crate::context::{context_dims, MAX_RADIUS};
 use crate::error::{ModelFileError, ModelFileErrorKind as Kind};
-use crate::features::FeatureLayout;
-use crate::model::{GraspModel, ModelSet, FORMAT_VERSION};
+use crate::features::{FeatureLayout, Standardizer};
+use crate::model::{GraspModel, ModelSet, FORMAT_VERSION, OLDEST_FORMAT_VERSION};
 
 fn mismatch(key: impl Into<String>, found: impl ToString, expected: impl ToString) -> Kind {
     Kind::Mismatch {
@@ -47,8 +49,8 @@ fn check_vec(key: &str, v: &[f64], dims: usize) -> Result<(), Kind> {
     Ok(())
 }
 
-fn check_model(prefix: &str, m: &GraspModel, dims: usize) -> Result<(), Kind> {
-    let s = &m.standardization;
+/// A standardisation's mean and (non-negative) std, `dims` of each.
+fn check_mean_and_std(prefix: &str, s: &Standardizer, dims: usize) -> Result<(), Kind> {
     check_vec(&format!("{prefix}.standardization.mean"), &s.mean, dims)?;
     check_vec(&format!("{prefix}.standardization.std"), &s.std, dims)?;
     if let Some(i) = s.std.iter().position(|&v| v < 0.0) {
@@ -58,6 +60,51 @@ fn check_model(prefix: &str, m: &GraspModel, dims: usize) -> Result<(), Kind> {
             "a value >= 0",
         ));
     }
+    Ok(())
+}
+
+/// The context stage's vectors have its own length, set by its radius.
+fn check_context(prefix: &str, m: &GraspModel, version: u32) -> Result<(), Kind> {
+    let Some(c) = &m.context else {
+        return Ok(());
+    };
+    let key = format!("{prefix}.context");
+    if version < 2 {
+        return Err(mismatch(
+            format!("{key} (in a format_version {version} file)"),
+            "a context stage",
+            "none: format_version 2 introduced it",
+        ));
+    }
+    if c.radius > MAX_RADIUS {
+        return Err(mismatch(
+            format!("{key}.radius"),
+            c.radius,
+            format!("at most {MAX_RADIUS} patches"),
+        ));
+    }
+    let dims = context_dims(c.radius);
+    let s = &c.standardization;
+    check_mean_and_std(&key, s, dims)?;
+    if s.log_scale.is_some() {
+        return Err(mismatch(
+            format!("{key}.standardization.log_scale"),
+            "a log compression",
+            "none (the context stage reads logits and probabilities)",
+        ));
+    }
+    check_vec(
+        &format!("{key}.logistic.weights"),
+        &c.logistic.weights,
+        dims,
+    )?;
+    check_finite(&format!("{key}.logistic.bias"), c.logistic.bias)
+}
+
+fn check_model(prefix: &str, m: &GraspModel, dims: usize, version: u32) -> Result<(), Kind> {
+    check_context(prefix, m, version)?;
+    let s = &m.standardization;
+    check_mean_and_std(prefix, s, dims)?;
     if let Some(scale) = &s.log_scale {
         let key = format!("{prefix}.standardization.log_scale");
         check_vec(&key, scale, dims)?;
@@ -96,11 +143,11 @@ fn check_model(prefix: &str, m: &GraspModel, dims: usize) -> Result<(), Kind> {
 
 /// Checks an in-memory model set for what a file must satisfy.
 fn validate(set: &ModelSet, expected: &FeatureLayout) -> Result<(), Kind> {
-    if set.format_version != FORMAT_VERSION {
+    if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&set.format_version) {
         return Err(mismatch(
             "format_version",
             set.format_version,
-            FORMAT_VERSION,
+            format!("{OLDEST_FORMAT_VERSION} to {FORMAT_VERSION}"),
         ));
     }
     check_layout(&set.layout.id, set.layout.dims, expected)?;
@@ -112,9 +159,9 @@ fn validate(set: &ModelSet, expected: &FeatureLayout) -> Result<(), Kind> {
         ));
     }
     let dims = expected.dims;
-    check_model("general", &set.general, dims)?;
+    check_model("general", &set.general, dims, set.format_version)?;
     for (name, m) in &set.per_class {
-        check_model(&format!("per_class.{name}"), m, dims)?;
+        check_model(&format!("per_class.{name}"), m, dims, set.format_version)?;
     }
     Ok(())
 }
@@ -148,11 +195,12 @@ fn check_header(doc: &Value, expected: &FeatureLayout) -> Result<(), Kind> {
     let version = doc
         .get("format_version")
         .ok_or_else(|| missing("format_version"))?;
-    if version.as_u64() != Some(u64::from(FORMAT_VERSION)) {
+    let readable = u64::from(OLDEST_FORMAT_VERSION)..=u64::from(FORMAT_VERSION);
+    if !version.as_u64().is_some_and(|v| readable.contains(&v)) {
         return Err(mismatch(
             "format_version",
             version,
-            format!("{FORMAT_VERSION} (the version this code reads)"),
+            format!("{OLDEST_FORMAT_VERSION} to {FORMAT_VERSION} (the versions this code reads)"),
         ));
     }
     let layout = doc.get("layout").ok_or_else(|| missing("layout"))?;

@@ -7,6 +7,8 @@
 //!   patch grid.
 //! - [`orientation`]: the Appendix's wrist-angle regression
 //!   (`y = [cos 2θ, sin 2θ]`, MAP `y = Kq / ||Kq||`).
+//! - [`context`]: the context stage, a second logistic regression on the
+//!   neighbourhood of each patch in Eq. 2's map.
 //! - [`model`]: grasp models, class-specific model sets (Sec. 6.4), training.
 //! - [`mod@file`]: versioned JSON model files, validated and written atomically.
 //! - [`metrics`]: balanced accuracy, precision/recall, ROC AUC, PR/ROC curves,
@@ -15,6 +17,7 @@
 //! Features come in as a dense row-major matrix ([`Features`]) tagged with a
 //! [`FeatureLayout`]; this crate does not depend on the feature extractor.
 
+pub mod context;
 pub mod error;
 pub mod features;
 pub mod file;
@@ -26,6 +29,9 @@ pub mod orientation;
 pub mod sampling;
 pub mod smoothing;
 
+pub use context::{
+    context_dims, context_features, fit_context, ContextImage, ContextModel, ContextParams,
+};
 pub use error::{LearnError, ModelFileError, ModelFileErrorKind, Result};
 pub use features::{FeatureLayout, Features, Standardizer};
 pub use logistic::{fit_logistic, FitReport, LogisticConfig, LogisticModel};
@@ -35,7 +41,7 @@ pub use metrics::{
 };
 pub use model::{
     train, GraspModel, ModelChoice, ModelSet, Selection, TrainConfig, TrainingData, TrainingParams,
-    FORMAT_VERSION,
+    FORMAT_VERSION, OLDEST_FORMAT_VERSION,
 };
 pub use orientation::{angle_difference_mod_pi, fit_orientation, OrientationModel};
 pub use smoothing::{smooth_probability_map, GridSigma};

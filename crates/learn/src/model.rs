@@ -13,6 +13,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use serde::{Deserialize, Serialize};
 
+use crate::context::ContextModel;
 use crate::error::{LearnError, Result};
 use crate::features::{FeatureLayout, Features, Standardizer};
 use crate::logistic::{fit_logistic, LogisticConfig, LogisticModel};
@@ -20,10 +21,16 @@ use crate::orientation::{fit_orientation, OrientationModel};
 use crate::sampling::{balance_negatives, rng_for, stream_id};
 use crate::smoothing::{smooth_probability_map, GridSigma};
 
-/// The model file format this code writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The model file format this code writes. Version 2 added the optional
+/// context stage ([`crate::context`]); version 1 files, which have none,
+/// still load.
+pub const FORMAT_VERSION: u32 = 2;
 
-/// One trained model: standardisation + Eq. 2 + orientation.
+/// The oldest model file format this code reads.
+pub const OLDEST_FORMAT_VERSION: u32 = 1;
+
+/// One trained model: standardisation + Eq. 2 + orientation, and the context
+/// stage on Eq. 2's map when it was fitted with one.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GraspModel {
@@ -33,6 +40,9 @@ pub struct GraspModel {
     pub standardization: Standardizer,
     pub logistic: LogisticModel,
     pub orientation: Option<OrientationModel>,
+    /// The context stage on Eq. 2's map (absent: Eq. 2 alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub context: Option<ContextModel>,
 }
 
 impl GraspModel {
@@ -55,6 +65,24 @@ impl GraspModel {
     pub fn predict_proba(&self, x: Features<'_>) -> Result<Vec<f64>> {
         self.check_dims(x)?;
         self.logistic.predict_proba(&self.standardization, x)
+    }
+
+    /// P(z = 1) per patch of one image's `rows x cols` grid (row-major):
+    /// Eq. 2, then the context stage when the model has one. Not smoothed
+    /// (Eq. 1 is [`ModelSet::probability_map`]'s).
+    pub fn predict_map(&self, x: Features<'_>, rows: usize, cols: usize) -> Result<Vec<f64>> {
+        if rows.checked_mul(cols) != Some(x.rows()) {
+            return Err(LearnError::Shape {
+                rows,
+                cols,
+                len: x.rows(),
+            });
+        }
+        let p = self.predict_proba(x)?;
+        match &self.context {
+            None => Ok(p),
+            Some(c) => c.predict(&p, rows, cols),
+        }
     }
 
     /// Predicted wrist angle per row, radians in `[-π/2, π/2)` (Appendix).
@@ -85,6 +113,9 @@ pub struct TrainingParams {
     /// ([`Standardizer`]); absent in files written before it existed.
     #[serde(default)]
     pub log_features: bool,
+    /// How the context stages were fitted (absent: none was).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub context: Option<crate::context::ContextParams>,
 }
 
 impl Default for TrainingParams {
@@ -97,6 +128,7 @@ impl Default for TrainingParams {
             class_filter: None,
             per_class: false,
             log_features: false,
+            context: None,
         }
     }
 }
@@ -223,7 +255,7 @@ impl ModelSet {
             });
         }
         let sel = self.select(class);
-        let p = sel.model.predict_proba(features)?;
+        let p = sel.model.predict_map(features, grid_rows, grid_cols)?;
         let smoothed = smooth_probability_map(
             &p,
             grid_rows,
@@ -459,5 +491,6 @@ fn train_one(
         standardization,
         logistic,
         orientation,
+        context: None,
     })
 }

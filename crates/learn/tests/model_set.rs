@@ -112,9 +112,9 @@ fn version_layout_nan_and_length_errors_name_file_key_and_expectation() {
     let (_, m) = trained(true);
     let l = layout(5);
 
-    let msg = load_edited(&m, |d| d["format_version"] = 2.into(), &l);
+    let msg = load_edited(&m, |d| d["format_version"] = 3.into(), &l);
     assert!(
-        msg.contains("key `format_version`: found 2, expected 1"),
+        msg.contains("key `format_version`: found 3, expected 1 to 2"),
         "{msg}"
     );
     let msg = load_edited(
@@ -494,4 +494,105 @@ fn fitting_more_negatives_per_positive_keeps_the_probabilities_balanced_prior() 
             w4[j]
         );
     }
+}
+
+/// A context stage fitted on random maps whose positives fire more.
+fn context_model(seed: u64) -> learn::ContextModel {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let (rows, cols) = (10, 12);
+    let images: Vec<learn::ContextImage> = (0..20)
+        .map(|_| {
+            let labels: Vec<bool> = (0..rows * cols).map(|_| rng.gen_bool(0.1)).collect();
+            let probability = labels
+                .iter()
+                .map(|&l| {
+                    if l {
+                        rng.gen_range(0.4..1.0)
+                    } else {
+                        rng.gen_range(0.0..0.6)
+                    }
+                })
+                .collect();
+            learn::ContextImage {
+                probability,
+                labels,
+                rows,
+                cols,
+            }
+        })
+        .collect();
+    let params = learn::ContextParams {
+        radius: 2,
+        ..Default::default()
+    };
+    learn::fit_context(&images, &params, 0, 1).unwrap()
+}
+
+#[test]
+fn the_context_stage_reads_eq2s_map_round_trips_and_old_files_still_load() {
+    let (s, mut m) = trained(false);
+    let (rows, cols) = (10, 12);
+    let f = Features::new(&s.x[..rows * cols * s.d], rows * cols, s.d).unwrap();
+    let plain = m.general.predict_map(f, rows, cols).unwrap();
+    assert_eq!(
+        plain,
+        m.general.predict_proba(f).unwrap(),
+        "no context stage: Eq. 2 alone"
+    );
+
+    // A version 1 file (no context stage) loads and predicts as before.
+    let mut doc: Value = serde_json::from_str(&m.to_json_string(Path::new("x")).unwrap()).unwrap();
+    doc["format_version"] = 1.into();
+    let old = ModelSet::from_json_str(&doc.to_string(), Path::new("old.json"), &layout(5)).unwrap();
+    assert_eq!(old.general.predict_map(f, rows, cols).unwrap(), plain);
+
+    let context = context_model(5);
+    m.general.context = Some(context.clone());
+    let staged = m.general.predict_map(f, rows, cols).unwrap();
+    assert_eq!(staged, context.predict(&plain, rows, cols).unwrap());
+    assert_ne!(staged, plain);
+    let (map, _) = m.probability_map(None, f, rows, cols).unwrap();
+    let expect = smooth_probability_map(&staged, rows, cols, GridSigma::isotropic(1.5)).unwrap();
+    assert_eq!(map, expect, "Eq. 1 smooths the context stage's output");
+    assert!(m.general.predict_map(f, rows, cols + 1).is_err());
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.json");
+    m.save(&path).unwrap();
+    let back = ModelSet::load(&path, &layout(5)).unwrap();
+    assert_eq!(back, m);
+    let again = back.general.predict_map(f, rows, cols).unwrap();
+    assert!(again
+        .iter()
+        .zip(&staged)
+        .all(|(a, b)| a.to_bits() == b.to_bits()));
+
+    let l = layout(5);
+    let msg = load_edited(&m, |d| d["format_version"] = 1.into(), &l);
+    assert!(
+        msg.contains("general.context") && msg.contains("format_version 2 introduced it"),
+        "{msg}"
+    );
+    let msg = load_edited(
+        &m,
+        |d| {
+            d["general"]["context"]["logistic"]["weights"]
+                .as_array_mut()
+                .unwrap()
+                .pop();
+        },
+        &l,
+    );
+    let dims = learn::context_dims(2);
+    assert!(
+        msg.contains("key `general.context.logistic.weights`")
+            && msg.contains(&format!("expected {dims} entries")),
+        "{msg}"
+    );
+    let msg = load_edited(&m, |d| d["general"]["context"]["radius"] = 99.into(), &l);
+    assert!(
+        msg.contains("general.context.radius") && msg.contains("at most 16"),
+        "{msg}"
+    );
 }
