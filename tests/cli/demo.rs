@@ -81,8 +81,14 @@ fn check_pick(t: &Value) {
     if outcome != "fault" {
         assert_eq!(stages.len(), 4, "every stage timed: {t}");
     }
-    if let Some(e) = t["grasp_error_m"].as_f64() {
+    if let Some(e) = t["axis_error_m"].as_f64() {
         assert!(e.is_finite() && e >= 0.0, "{t}");
+        // The paper's measure, to the grasp region about the labelled
+        // axis, is never more than the distance to the axis.
+        let region = t["grasp_error_m"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("an axis error without a region error: {t}"));
+        assert!((0.0..=e).contains(&region), "{t}");
         // Which way the error lies: the offset whose length it is.
         let offset: Vec<f64> = t["grasp_offset_m"]
             .as_array()

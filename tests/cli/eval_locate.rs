@@ -5,7 +5,8 @@
 
 mod common;
 
-/// A table row: class, scenes, mean and median error of the best point and
+/// A table row: class, scenes, mean and median error of the best point,
+/// its mean error from the labels' grasp regions (the paper's measure) and
 /// mean error of the nearest of the best K (cm), scenes with no point, and
 /// the percentage of best points whose closing direction is within 30
 /// degrees of the label's.
@@ -15,6 +16,7 @@ struct Row {
     scenes: usize,
     mean: Option<f64>,
     median: Option<f64>,
+    region: Option<f64>,
     nearest: Option<f64>,
     no_point: usize,
     closing_within_30: Option<f64>,
@@ -28,16 +30,17 @@ fn rows(stdout: &str) -> Vec<Row> {
         .take_while(|l| !l.starts_with("no point for"))
         .map(|l| {
             let f: Vec<&str> = l.split_whitespace().collect();
-            assert_eq!(f.len(), 7, "a table row: {l}");
+            assert_eq!(f.len(), 8, "a table row: {l}");
             let num = |s: &str| (s != "-").then(|| s.parse::<f64>().unwrap());
             Row {
                 class: f[0].to_string(),
                 scenes: f[1].parse().unwrap(),
                 mean: num(f[2]),
                 median: num(f[3]),
-                nearest: num(f[4]),
-                no_point: f[5].parse().unwrap(),
-                closing_within_30: num(f[6].trim_end_matches('%')),
+                region: num(f[4]),
+                nearest: num(f[5]),
+                no_point: f[6].parse().unwrap(),
+                closing_within_30: num(f[7].trim_end_matches('%')),
             }
         })
         .collect()
@@ -84,6 +87,16 @@ fn oracle_candidates_locate_near_the_labels_and_every_scene_is_counted() {
         mean < 0.3,
         "locator error {mean} cm on exact candidates:\n{stdout}"
     );
+    // Inside the part or within the gripper's compliance of it, a point
+    // has no error by the paper's measure; it never has more than to the
+    // labels' axes.
+    for r in &table {
+        let (Some(region), Some(axis)) = (r.region, r.mean) else {
+            continue;
+        };
+        assert!((0.0..=axis).contains(&region), "{r:?}\n{stdout}");
+    }
+    assert!(all.region.expect("points were located") < 0.05, "{stdout}");
     // The labels' true image angles, carried back onto the table through
     // each view's camera, close the fingers as the labels do.
     let closing = all.closing_within_30.expect("closing directions judged");

@@ -42,6 +42,10 @@ pub struct ExecutiveArgs {
     /// Wrist-camera views to triangulate from (at least 2; STAIR 1).
     #[arg(long)]
     pub views: Option<usize>,
+    /// Distance from the tool to the work point at a wrist-camera
+    /// viewpoint, metres (STAIR 1; default 0.35).
+    #[arg(long)]
+    pub view_distance: Option<f64>,
     /// Seconds to wait for a camera image at a viewpoint (default 10).
     #[arg(long)]
     pub image_timeout: Option<f64>,
@@ -113,6 +117,12 @@ pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
     if let Some(v) = args.views {
         cfg.views = v;
     }
+    if let Some(d) = args.view_distance {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--view-distance {d}: expected a distance > 0 m");
+        }
+        cfg.view_distance = d;
+    }
     if let Some(p) = &args.look_at {
         cfg.look_at = parse_point(p, "--look-at")?;
     }
@@ -152,6 +162,10 @@ pub struct DemoArgs {
     /// least 2, default the executive's).
     #[arg(long)]
     views: Option<usize>,
+    /// Distance from the tool to the work point at a wrist-camera viewpoint,
+    /// metres (STAIR 1; default the executive's).
+    #[arg(long)]
+    view_distance: Option<f64>,
     /// Hypotheses the executive tries after a failed grasp (default the
     /// executive's).
     #[arg(long)]
@@ -228,6 +242,10 @@ impl DemoArgs {
             v.push("--views".into());
             v.push(n.to_string());
         }
+        if let Some(d) = self.view_distance {
+            v.push("--view-distance".into());
+            v.push(d.to_string());
+        }
         if let Some(n) = self.retries {
             v.push("--retries".into());
             v.push(n.to_string());
@@ -258,6 +276,10 @@ struct Trial {
     /// Distance from the attempted grasp point to the nearest labelled
     /// grasp segment, metres (None when no grasp was attempted).
     error: Option<f64>,
+    /// Distance from the attempted grasp point to the nearest label's grasp
+    /// region (its part's surface plus the gripper's compliance), metres:
+    /// the paper's Table 1 measure.
+    region_error: Option<f64>,
     /// The attempted grasp point less the nearest labelled point, base
     /// frame, metres: which way the error lies (z: too high or too low).
     offset: Option<Vector3<f64>>,
@@ -480,17 +502,6 @@ fn outcome_name(o: i8) -> &'static str {
         pick_result_t::OUTCOME_TIMED_OUT => "timed_out",
         _ => "fault",
     }
-}
-
-/// `p` less the point of the segment `a`-`b` nearest to it.
-fn offset_from_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> Vector3<f64> {
-    let ab = b - a;
-    let t = if ab.norm_squared() > 0.0 {
-        ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    p - (a + ab * t)
 }
 
 fn object_for_trial(args: &DemoArgs, k: usize) -> String {
@@ -770,6 +781,9 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     if let Some(v) = args.views {
         executive.extend(["--views".into(), v.to_string()]);
     }
+    if let Some(d) = args.view_distance {
+        executive.extend(["--view-distance".into(), d.to_string()]);
+    }
     if let Some(r) = args.retries {
         executive.extend(["--retries".into(), r.to_string()]);
     }
@@ -1026,6 +1040,7 @@ fn run_trial(
     let picked = held.longest().filter(|&(_, s)| s >= 0.9 * args.hold);
     let lifted = result.is_some() && picked.is_some();
     let rise = held.rise(picked.map_or(0, |(i, _)| i));
+    let mut region_error = None;
     let nearest = match &result {
         Some(r) if r.grasp.position.iter().all(|c| c.is_finite()) => {
             let poses: Vec<Option<Isometry3<f64>>> = first_truth
@@ -1033,7 +1048,11 @@ fn run_trial(
                 .iter()
                 .map(|o| camera::pose_from_lcm(&o.pose).ok())
                 .collect();
-            label_error(labels, &poses, &Point3::from(r.grasp.position))
+            let point = Point3::from(r.grasp.position);
+            region_error = placed_labels(labels, &poses)
+                .map(|(_, l)| l.distance_from_region(&point))
+                .min_by(f64::total_cmp);
+            label_error(labels, &poses, &point)
                 .map(|(d, i, label)| (d, i, label.horizontal_closing_error(r.grasp.wrist_angle)))
         }
         _ => None,
@@ -1068,6 +1087,7 @@ fn run_trial(
         outcome,
         message,
         error,
+        region_error,
         offset,
         closing_error,
         lifted,
@@ -1129,24 +1149,29 @@ fn scene_labels(robot: &Robot, args: &DemoArgs, object: &str, seed: u64) -> Vec<
     }
 }
 
-/// Distance from `point` to the nearest of `labels` (per object, placed at
-/// its pose in `poses`), that object's index, and the label placed there.
-fn label_error(
-    labels: &[Vec<GraspLabel>],
-    poses: &[Option<Isometry3<f64>>],
-    point: &Point3<f64>,
-) -> Option<(Vector3<f64>, usize, GraspLabel)> {
+/// Every object's labels (`labels`, per object) placed at its pose in
+/// `poses`, with the object's index.
+fn placed_labels<'a>(
+    labels: &'a [Vec<GraspLabel>],
+    poses: &'a [Option<Isometry3<f64>>],
+) -> impl Iterator<Item = (usize, GraspLabel)> + 'a {
     labels
         .iter()
         .zip(poses)
         .enumerate()
         .filter_map(|(i, (l, pose))| Some((i, l, (*pose)?)))
-        .flat_map(|(i, l, pose)| {
-            l.iter().map(move |g| {
-                let placed = g.transformed(&pose);
-                (offset_from_segment(point, &placed.a, &placed.b), i, placed)
-            })
-        })
+        .flat_map(|(i, l, pose)| l.iter().map(move |g| (i, g.transformed(&pose))))
+}
+
+/// The offset of `point` from the nearest labelled segment (of `labels`
+/// placed at `poses`), that object's index, and the label placed there.
+fn label_error(
+    labels: &[Vec<GraspLabel>],
+    poses: &[Option<Isometry3<f64>>],
+    point: &Point3<f64>,
+) -> Option<(Vector3<f64>, usize, GraspLabel)> {
+    placed_labels(labels, poses)
+        .map(|(i, placed)| (placed.offset_from_axis(point), i, placed))
         .min_by(|a, b| a.0.norm().total_cmp(&b.0.norm()))
 }
 
@@ -1159,15 +1184,25 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
     }
     println!();
     println!(
-        "{:<16} {:>6} {:>14} {:>12} {:>10} {:>13}",
-        "object", "trials", "mean error cm", "success %", "sim lifted", "closing <30°"
+        "{:<16} {:>6} {:>14} {:>16} {:>12} {:>10} {:>13}",
+        "object",
+        "trials",
+        "mean error cm",
+        "to label's axis",
+        "success %",
+        "sim lifted",
+        "closing <30°"
     );
+    let mean_cm =
+        |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64 * 100.0);
+    let text = |m: Option<f64>| m.map_or("-".to_string(), |m| format!("{m:.2}"));
     let mut rows = Vec::new();
     for o in &objects {
         let ts: Vec<&Trial> = trials.iter().filter(|t| t.object == *o).collect();
         let errors: Vec<f64> = ts.iter().filter_map(|t| t.error).collect();
-        let mean =
-            (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64 * 100.0);
+        let mean = mean_cm(&errors);
+        let region: Vec<f64> = ts.iter().filter_map(|t| t.region_error).collect();
+        let region_mean = mean_cm(&region);
         let ok = ts
             .iter()
             .filter(|t| t.outcome == pick_result_t::OUTCOME_SUCCEEDED && t.lifted)
@@ -1177,10 +1212,11 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
         let judged: Vec<f64> = ts.iter().filter_map(|t| t.closing_error).collect();
         let within = judged.iter().filter(|e| **e <= 30f64.to_radians()).count();
         println!(
-            "{:<16} {:>6} {:>14} {:>12.0} {:>10} {:>13}",
+            "{:<16} {:>6} {:>14} {:>16} {:>12.0} {:>10} {:>13}",
             o,
             ts.len(),
-            mean.map_or("-".to_string(), |m| format!("{m:.2}")),
+            text(region_mean),
+            text(mean),
             100.0 * ok as f64 / ts.len() as f64,
             lifted,
             if judged.is_empty() {
@@ -1189,14 +1225,45 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
                 format!("{within}/{}", judged.len())
             }
         );
-        rows.push(json!({"object": o, "trials": ts.len(), "mean_error_cm": mean, "succeeded": ok, "sim_lifted": lifted, "closing_within_30_deg": within, "closing_judged": judged.len()}));
+        rows.push(json!({"object": o, "trials": ts.len(), "mean_error_cm": region_mean, "mean_axis_error_cm": mean, "succeeded": ok, "sim_lifted": lifted, "closing_within_30_deg": within, "closing_judged": judged.len()}));
+    }
+    // The paper's two summary figures (Sec. 6.2): similar-to-training and
+    // novel objects.
+    let is_training = |name: &str| {
+        name.parse::<objects::ObjectClass>()
+            .is_ok_and(|c| c.is_training())
+    };
+    let mut groups = Vec::new();
+    for (group, wanted) in [("training classes", true), ("novel objects", false)] {
+        let ts: Vec<&Trial> = trials
+            .iter()
+            .filter(|t| is_training(&t.object) == wanted)
+            .collect();
+        if ts.is_empty() {
+            continue;
+        }
+        let ok = ts
+            .iter()
+            .filter(|t| t.outcome == pick_result_t::OUTCOME_SUCCEEDED && t.lifted)
+            .count();
+        let region: Vec<f64> = ts.iter().filter_map(|t| t.region_error).collect();
+        let axis: Vec<f64> = ts.iter().filter_map(|t| t.error).collect();
+        println!(
+            "{group}: {ok}/{} picked ({:.0} %), mean error {} cm ({} cm to the labels' axes)",
+            ts.len(),
+            100.0 * ok as f64 / ts.len() as f64,
+            text(mean_cm(&region)),
+            text(mean_cm(&axis)),
+        );
+        groups.push(json!({"group": group, "trials": ts.len(), "succeeded": ok,
+            "mean_error_cm": mean_cm(&region), "mean_axis_error_cm": mean_cm(&axis)}));
     }
     let detail: Vec<_> = trials
         .iter()
         .map(|t| {
             json!({
                 "object": t.object, "seed": t.seed, "outcome": outcome_name(t.outcome),
-                "message": t.message, "grasp_error_m": t.error,
+                "message": t.message, "grasp_error_m": t.region_error, "axis_error_m": t.error,
                 "grasp_offset_m": t.offset.map(|d| [d.x, d.y, d.z]),
                 "closing_error_deg": t.closing_error.map(f64::to_degrees),
                 "sim_lifted": t.lifted,
@@ -1209,8 +1276,7 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
             })
         })
         .collect();
-    let report =
-        json!({"robot": args.robot, "scene": args.scene, "per_object": rows, "trials": detail});
+    let report = json!({"robot": args.robot, "scene": args.scene, "per_object": rows, "groups": groups, "trials": detail});
     let path = args.out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", path.display()))?;
@@ -1297,6 +1363,8 @@ mod tests {
             "--class-specific",
             "--views",
             "3",
+            "--view-distance",
+            "0.3",
             "--retries",
             "4",
         ]

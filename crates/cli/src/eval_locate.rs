@@ -50,6 +50,10 @@ pub struct EvalLocateArgs {
 #[derive(Clone, Copy)]
 struct Score {
     first: f64,
+    /// The best hypothesis's distance from the nearest label's grasp region
+    /// (the part's surface plus the gripper's compliance): the paper's
+    /// Table 1 measure.
+    region: f64,
     nearest: f64,
     /// How far the best hypothesis's closing direction is from the label's,
     /// radians; `None` where the label closes vertically.
@@ -58,17 +62,6 @@ struct Score {
 
 /// The Appendix counts an orientation right within 30 degrees.
 const CLOSING_TOLERANCE_DEG: f64 = 30.0;
-
-/// Distance from `p` to the segment [a, b].
-fn to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
-    let ab = b - a;
-    let t = if ab.norm_squared() > 0.0 {
-        ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p - (a + ab * t)).norm()
-}
 
 /// Centimetres to two decimals, or "-" when there is nothing to average.
 fn cm(metres: Option<f64>) -> String {
@@ -180,7 +173,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
                 let nearest_label = |p: &Point3<f64>| {
                     ls.grasps
                         .iter()
-                        .map(|g| (to_segment(p, &g.a, &g.b), g))
+                        .map(|g| (g.offset_from_axis(p).norm(), g))
                         .min_by(|a, b| a.0.total_cmp(&b.0))
                 };
                 let best = &found.hypotheses[0];
@@ -192,8 +185,14 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
                     .filter_map(|h| nearest_label(&h.position).map(|(d, _)| d))
                     .fold(f64::INFINITY, f64::min);
                 let closing = label.horizontal_closing_error(best.wrist_angle);
+                let region = ls
+                    .grasps
+                    .iter()
+                    .map(|g| g.distance_from_region(&best.position))
+                    .fold(f64::INFINITY, f64::min);
                 errors.entry(class).or_default().push(Score {
                     first,
+                    region,
                     nearest,
                     closing,
                 });
@@ -205,11 +204,12 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
     eprintln!();
     let nearest_title = format!("nearest of {} (cm)", args.top_k);
     println!(
-        "{:<16} {:>7} {:>16} {:>12} {:>20} {:>9} {:>12}",
+        "{:<16} {:>7} {:>16} {:>12} {:>12} {:>20} {:>9} {:>12}",
         "class",
         "scenes",
         "mean error (cm)",
         "median (cm)",
+        "region (cm)",
         nearest_title,
         "no point",
         "closing <30°"
@@ -223,6 +223,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
         };
         let (mean, median) = mean_median(&sorted(|s| s.first));
         let (nearest_mean, _) = mean_median(&sorted(|s| s.nearest));
+        let (region_mean, _) = mean_median(&sorted(|s| s.region));
         // The Appendix's requirement: the predicted angle within 30 degrees.
         let judged: Vec<f64> = scores.iter().filter_map(|s| s.closing).collect();
         let within = judged
@@ -235,11 +236,12 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
             format!("{:.0}%", 100.0 * within as f64 / judged.len() as f64)
         };
         println!(
-            "{:<16} {:>7} {:>16} {:>12} {:>20} {:>9} {:>12}",
+            "{:<16} {:>7} {:>16} {:>12} {:>12} {:>20} {:>9} {:>12}",
             name,
             scores.len() + failed,
             cm(mean),
             cm(median),
+            cm(region_mean),
             cm(nearest_mean),
             failed,
             closing

@@ -183,8 +183,14 @@ fn timed_out(message: impl Into<String>) -> StepFailure {
     fail(pick_result_t::OUTCOME_TIMED_OUT, message)
 }
 
-/// Smallest angle between two wrist-camera views as seen from the work point.
+/// Smallest angle between the two widest-apart wrist-camera views as seen
+/// from the work point: they set the depth of the triangulation.
 pub const MIN_VIEW_SEPARATION_DEG: f64 = 20.0;
+
+/// Smallest angle between a further view and every other: it adds a look
+/// whose detector errors are not the others', so it need not widen the
+/// baseline, only not repeat a view.
+pub const MIN_EXTRA_VIEW_SEPARATION_DEG: f64 = 8.0;
 
 /// Joint configurations from which the wrist camera sees `look_at`, as far
 /// apart as the arm allows. A 5-dof arm can only look along its vertical
@@ -194,8 +200,10 @@ pub const MIN_VIEW_SEPARATION_DEG: f64 = 20.0;
 /// candidates are every reachable (elevation, distance, wrist turn); the
 /// first two views are the pair seen furthest apart from `look_at`, each
 /// further view the candidate furthest from those chosen. Fewer than
-/// `MIN_VIEW_SEPARATION_DEG` between two views is an error: the locator's
-/// depth error grows quickly as the views' rays become parallel (Sec. 3.4).
+/// `MIN_VIEW_SEPARATION_DEG` between the first two is an error (the
+/// locator's depth error grows quickly as the views' rays become parallel,
+/// Sec. 3.4), as is a further view fewer than
+/// `MIN_EXTRA_VIEW_SEPARATION_DEG` from another.
 pub fn wrist_viewpoints(
     robot: &Robot,
     cfg: &ExecutiveConfig,
@@ -271,7 +279,9 @@ pub fn wrist_viewpoints(
     }
     let no_views = || {
         ExecutiveError::Config(format!(
-            "no {} wrist-camera viewpoints at least {MIN_VIEW_SEPARATION_DEG} degrees apart look at {:?} \
+            "no {} wrist-camera viewpoints look at {:?} with the first two at least \
+             {MIN_VIEW_SEPARATION_DEG} degrees apart and the others \
+             {MIN_EXTRA_VIEW_SEPARATION_DEG} from every view \
              ({} reachable candidates at 10..85 degrees elevation, {:.2}..{:.2} m)",
             cfg.views,
             cfg.look_at,
@@ -312,12 +322,17 @@ pub fn wrist_viewpoints(
         chosen.push(next);
     }
     for (n, &a) in chosen.iter().enumerate() {
-        for &b in &chosen[n + 1..] {
+        for (m, &b) in chosen.iter().enumerate().skip(n + 1) {
             let apart = candidates[a]
                 .seen_from
                 .angle(&candidates[b].seen_from)
                 .to_degrees();
-            if apart < MIN_VIEW_SEPARATION_DEG {
+            let needed = if m == 1 {
+                MIN_VIEW_SEPARATION_DEG
+            } else {
+                MIN_EXTRA_VIEW_SEPARATION_DEG
+            };
+            if apart < needed {
                 return Err(no_views());
             }
         }
@@ -2177,6 +2192,44 @@ mod tests {
             let cam = robot.camera("wrist", q).unwrap();
             assert!(cam.project(&near.look_at).is_some_and(|p| cam.contains(&p)));
         }
+    }
+
+    #[test]
+    fn further_katana_views_keep_the_widest_pair_and_do_not_repeat_a_view() {
+        let robot = Robot::load("stair1").unwrap();
+        let seen_from = |cfg: &ExecutiveConfig, q: &[f64]| {
+            robot.camera("wrist", q).unwrap().centre() - cfg.look_at
+        };
+        let two = ExecutiveConfig::default();
+        let pair = wrist_viewpoints(&robot, &two, "wrist").unwrap();
+        for n in [3, 4] {
+            let cfg = ExecutiveConfig {
+                views: n,
+                ..ExecutiveConfig::default()
+            };
+            let views = wrist_viewpoints(&robot, &cfg, "wrist").unwrap();
+            assert_eq!(views.len(), n);
+            // The first two are the pair a two-view look takes.
+            assert_eq!(&views[..2], &pair[..]);
+            for (i, a) in views.iter().enumerate() {
+                let cam = robot.camera("wrist", a).unwrap();
+                assert!(cam.project(&cfg.look_at).is_some_and(|p| cam.contains(&p)));
+                assert!(!sees_own_arm(&robot, &cam, a), "view {i} shows the arm");
+                for b in &views[i + 1..] {
+                    let apart = seen_from(&cfg, a).angle(&seen_from(&cfg, b)).to_degrees();
+                    assert!(apart >= MIN_EXTRA_VIEW_SEPARATION_DEG, "{n} views: {apart}");
+                }
+            }
+        }
+        // More views than the reach has distinct ones: an error saying so.
+        let many = ExecutiveConfig {
+            views: 40,
+            ..ExecutiveConfig::default()
+        };
+        let e = wrist_viewpoints(&robot, &many, "wrist")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no 40 wrist-camera viewpoints"), "{e}");
     }
 
     #[test]

@@ -49,6 +49,12 @@ const UPRIGHT_AXIS_SIN: f64 = 0.3;
 /// A closing axis more than 60 degrees from horizontal closes vertically.
 const VERTICAL_CLOSING_COS: f64 = 0.5;
 
+/// How far past a part's surface a grasp centred there still holds it:
+/// the paper's gripper "can tolerate about 0.5cm error in positioning"
+/// (Sec. 3.2), and its successful grasp region extends that much past the
+/// surface.
+pub const GRASP_COMPLIANCE_M: f64 = 0.005;
+
 /// A grasp label in the object frame. See the crate docs for conventions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GraspLabel {
@@ -104,6 +110,26 @@ impl GraspLabel {
     /// The label's middle: the grasp point.
     pub fn centre(&self) -> Point3<f64> {
         nalgebra::center(&self.a, &self.b)
+    }
+
+    /// From the nearest point of the label's segment to `p`.
+    pub fn offset_from_axis(&self, p: &Point3<f64>) -> Vector3<f64> {
+        let ab = self.b - self.a;
+        let t = if ab.norm_squared() > 0.0 {
+            ((p - self.a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        p - (self.a + ab * t)
+    }
+
+    /// Distance from `p` to the region where a pinch grasp centred there
+    /// holds the part: the part's surface about the labelled segment, plus
+    /// the gripper's [`GRASP_COMPLIANCE_M`]. This is the paper's error
+    /// measure for Table 1 (Sec. 3.2: "the distance of the predicted point
+    /// from the closest point lying in this region"); 0 inside it.
+    pub fn distance_from_region(&self, p: &Point3<f64>) -> f64 {
+        (self.offset_from_axis(p).norm() - self.radius - GRASP_COMPLIANCE_M).max(0.0)
     }
 
     /// How far fingers closing horizontally along `azimuth` (radians from

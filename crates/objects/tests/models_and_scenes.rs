@@ -450,3 +450,43 @@ fn objects_stand_on_tables_whose_edges_some_views_see() {
         "{past_the_edge} of {scenes} views see past the table's edge"
     );
 }
+
+#[test]
+fn the_paper_s_error_counts_from_the_grasp_region_not_the_label_s_axis() {
+    use nalgebra::{Point3, Vector3};
+    use objects::{GraspLabel, GRASP_COMPLIANCE_M};
+    // A 1 cm thick bar along x from the origin to 10 cm.
+    let radius = 0.005;
+    let bar = GraspLabel::round(
+        Point3::origin(),
+        Point3::new(0.1, 0.0, 0.0),
+        radius,
+        -Vector3::z(),
+    );
+    let beside = Point3::new(0.05, 0.03, 0.0);
+    assert!((bar.offset_from_axis(&beside) - Vector3::new(0.0, 0.03, 0.0)).norm() < 1e-12);
+    assert!(
+        (bar.distance_from_region(&beside) - (0.03 - radius - GRASP_COMPLIANCE_M)).abs() < 1e-12
+    );
+    // Past an end the axis's nearest point is that end.
+    let past = Point3::new(0.13, 0.0, 0.04);
+    assert!((bar.offset_from_axis(&past).norm() - 0.05).abs() < 1e-12);
+    // On the surface, or within the gripper's compliance of it: no error.
+    for d in [0.0, radius, radius + GRASP_COMPLIANCE_M] {
+        assert_eq!(
+            bar.distance_from_region(&Point3::new(0.02, 0.0, d)),
+            0.0,
+            "{d}"
+        );
+    }
+    // A point label measures from the point.
+    let point = GraspLabel::segment(
+        Point3::origin(),
+        Point3::origin(),
+        0.0,
+        -Vector3::z(),
+        Vector3::x(),
+    );
+    let p = Point3::new(0.0, 0.0, 0.02);
+    assert!((point.offset_from_axis(&p).norm() - 0.02).abs() < 1e-12);
+}
