@@ -140,9 +140,36 @@ fn the_table_demo_reports_each_trial_with_stage_times_and_snapshots() {
             .lines()
             .find(|l| l.split_whitespace().next() == row["object"].as_str())
             .unwrap_or_else(|| panic!("no table row for {row}:\n{stdout}"));
-        let success: f64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
+        // object, trials, error (the paper's), error to the axes, success %.
+        let cols: Vec<&str> = line.split_whitespace().collect();
+        let success: f64 = cols[4].parse().unwrap();
         assert_eq!(success, 100.0 * ok as f64, "{line}");
+        // The table's errors are the report's, to the two decimals shown.
+        for (col, key) in [(2, "mean_error_cm"), (3, "mean_axis_error_cm")] {
+            match (cols[col], row[key].as_f64()) {
+                ("-", None) => {}
+                (shown, Some(e)) => {
+                    let shown: f64 = shown.parse().unwrap();
+                    assert!((shown - e).abs() <= 0.005 + 1e-9, "{key}: {line} / {row}");
+                }
+                (shown, None) => panic!("{key}: {shown} shown, none reported: {row}"),
+            }
+        }
     }
+    // The paper's two summary figures, over the training classes here.
+    let groups = report["groups"].as_array().expect("groups");
+    assert_eq!(groups.len(), 1, "{report}");
+    assert_eq!(groups[0]["group"], "training classes");
+    assert_eq!(groups[0]["trials"], 2);
+    let picked = rows
+        .iter()
+        .filter_map(|r| r["succeeded"].as_u64())
+        .sum::<u64>();
+    assert_eq!(groups[0]["succeeded"].as_u64(), Some(picked));
+    assert!(
+        stdout.contains(&format!("training classes: {picked}/2 picked")),
+        "{stdout}"
+    );
     for (k, t) in trials.iter().enumerate() {
         let snaps = out.join(format!("trial-{k:02}-{}", t["object"].as_str().unwrap()));
         let pngs = std::fs::read_dir(&snaps)
