@@ -298,6 +298,14 @@ struct Trial {
     stages: Stages,
 }
 
+impl Trial {
+    /// The pick succeeded: the executive says so and the simulator saw the
+    /// object lifted and held (Sec. 6.2's criterion).
+    fn picked_up(&self) -> bool {
+        self.outcome == pick_result_t::OUTCOME_SUCCEEDED && self.lifted
+    }
+}
+
 /// Wall time of each stage of a pick, seconds, as seen on the bus: from the
 /// pick request to the locate request (moving to the viewpoints and taking
 /// the images), to the hypotheses (detection of the last views and the
@@ -1203,10 +1211,7 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
         let mean = mean_cm(&errors);
         let region: Vec<f64> = ts.iter().filter_map(|t| t.region_error).collect();
         let region_mean = mean_cm(&region);
-        let ok = ts
-            .iter()
-            .filter(|t| t.outcome == pick_result_t::OUTCOME_SUCCEEDED && t.lifted)
-            .count();
+        let ok = ts.iter().filter(|t| t.picked_up()).count();
         let lifted = ts.iter().filter(|t| t.lifted).count();
         // The Appendix's requirement on orientation: within 30 degrees.
         let judged: Vec<f64> = ts.iter().filter_map(|t| t.closing_error).collect();
@@ -1242,10 +1247,7 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
         if ts.is_empty() {
             continue;
         }
-        let ok = ts
-            .iter()
-            .filter(|t| t.outcome == pick_result_t::OUTCOME_SUCCEEDED && t.lifted)
-            .count();
+        let ok = ts.iter().filter(|t| t.picked_up()).count();
         let region: Vec<f64> = ts.iter().filter_map(|t| t.region_error).collect();
         let axis: Vec<f64> = ts.iter().filter_map(|t| t.error).collect();
         println!(
