@@ -247,3 +247,35 @@ fn the_same_seed_gives_the_same_pick() {
     assert!(picks[0][0]["grasp_error_m"].is_f64(), "{:?}", picks[0]);
     assert_eq!(picks[0], picks[1]);
 }
+
+#[test]
+fn a_grasp_that_came_down_on_the_object_is_tried_again_beside_it() {
+    // Seed 327's stapler: the best grasp point lies beside the stapler, so
+    // one finger comes down on its top and the hand closes on nothing; the
+    // next hypothesis of a second look does the same.
+    let pick = |name: &str, extra: &[&str]| -> (Value, String) {
+        let out = out_dir(name);
+        let mut args = vec!["--object", "stapler", "--trials", "1", "--seed", "327"];
+        args.extend_from_slice(extra);
+        let (_, report) = demo(&args, &out);
+        let log = std::fs::read_to_string(out.join("demo.log")).expect("demo.log");
+        (report["trials"][0].clone(), log)
+    };
+    let (without, _) = pick("demo-landing-off", &["--recentre-tries", "0"]);
+    check_pick(&without);
+    assert_eq!(
+        without["outcome"], "slipped",
+        "the case under test: {without}"
+    );
+    // The executive tells the landing from the approach stopping short and
+    // grasps again, turned, then moved towards a finger: held.
+    let (with, log) = pick("demo-landing-on", &[]);
+    check_pick(&with);
+    assert!(
+        log.contains("came down on the object") && log.contains("the next moved grasp"),
+        "{log}"
+    );
+    assert_eq!(with["outcome"], "succeeded", "{with}");
+    assert_eq!(with["sim_lifted"], true, "{with}");
+    assert_eq!(with["picked"], "stapler", "{with}");
+}

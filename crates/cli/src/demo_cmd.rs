@@ -39,6 +39,11 @@ pub struct ExecutiveArgs {
     /// Hypotheses tried after a failed grasp.
     #[arg(long, default_value_t = 1)]
     pub retries: usize,
+    /// After a grasp that came down on the object with a finger, grasps
+    /// with the fingers turned, then with the centre moved towards each
+    /// finger (0 to 3), besides the retries.
+    #[arg(long, default_value_t = nodes::executive::MAX_RECENTRE_TRIES)]
+    pub recentre_tries: usize,
     /// Wrist-camera views to triangulate from (at least 2; STAIR 1).
     #[arg(long)]
     pub views: Option<usize>,
@@ -105,6 +110,7 @@ pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
         robot: args.robot.clone(),
         hold_seconds: args.hold,
         retries: args.retries,
+        recentre_tries: args.recentre_tries,
         choice: match &args.most_accessible_in {
             Some(scene) => GraspChoice::MostAccessible {
                 scene: scene.clone(),
@@ -114,6 +120,13 @@ pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
         lockstep: args.lockstep,
         ..ExecutiveConfig::default()
     };
+    if args.recentre_tries > nodes::executive::MAX_RECENTRE_TRIES {
+        bail!(
+            "--recentre-tries {}: expected 0 to {} (the fingers turned, then the centre towards each finger)",
+            args.recentre_tries,
+            nodes::executive::MAX_RECENTRE_TRIES
+        );
+    }
     if let Some(v) = args.views {
         cfg.views = v;
     }
@@ -170,6 +183,11 @@ pub struct DemoArgs {
     /// executive's).
     #[arg(long)]
     retries: Option<usize>,
+    /// Grasps the executive tries after one came down on the object with a
+    /// finger: turned, then moved towards each finger (0 to 3; default
+    /// the executive's).
+    #[arg(long)]
+    recentre_tries: Option<usize>,
     /// Seed of the first trial's scene (trial k uses seed + k).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -248,6 +266,10 @@ impl DemoArgs {
         }
         if let Some(n) = self.retries {
             v.push("--retries".into());
+            v.push(n.to_string());
+        }
+        if let Some(n) = self.recentre_tries {
+            v.push("--recentre-tries".into());
             v.push(n.to_string());
         }
         if self.free_running {
@@ -794,6 +816,9 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     }
     if let Some(r) = args.retries {
         executive.extend(["--retries".into(), r.to_string()]);
+    }
+    if let Some(r) = args.recentre_tries {
+        executive.extend(["--recentre-tries".into(), r.to_string()]);
     }
     if !args.free_running {
         executive.push("--lockstep".into());

@@ -94,6 +94,12 @@ pub struct ExecutiveConfig {
     pub grip_force: f64,
     /// Hypotheses tried after a failed grasp.
     pub retries: usize,
+    /// After a grasp that came down on the object with a finger (its
+    /// approach stopped [`LANDED_SHORT_M`] short and the hand closed on
+    /// nothing), grasps tried again with the fingers turned and with the
+    /// centre moved towards each finger ([`recentred_grasps`]), before and
+    /// besides the `retries`: 0 to [`MAX_RECENTRE_TRIES`].
+    pub recentre_tries: usize,
     pub max_hypotheses: i32,
     /// Which of the locator's hypotheses the planner gets first.
     pub choice: GraspChoice,
@@ -144,6 +150,7 @@ impl Default for ExecutiveConfig {
             hold_seconds: 30.0,
             grip_force: 15.0,
             retries: 1,
+            recentre_tries: MAX_RECENTRE_TRIES,
             max_hypotheses: 5,
             choice: GraspChoice::BestScore,
             put_away_at: None,
@@ -169,6 +176,9 @@ pub struct StepFailure {
     /// Whether the next hypothesis may still work: an empty hand, or a
     /// transit stopped by something in the way, not a fault or a timeout.
     pub retryable: bool,
+    /// The hand closed on nothing after its approach stopped short on
+    /// contact: a finger came down on the object.
+    pub landing: Option<Landing>,
 }
 
 fn fail(outcome: i8, message: impl Into<String>) -> StepFailure {
@@ -176,8 +186,74 @@ fn fail(outcome: i8, message: impl Into<String>) -> StepFailure {
         outcome,
         message: message.into(),
         retryable: outcome == pick_result_t::OUTCOME_SLIPPED,
+        landing: None,
     }
 }
+
+/// Where a grasp whose approach stopped short closed on nothing: the hand
+/// came down on the object with a finger rather than around it, so the
+/// object lies under one of the fingers (which one, the arm cannot feel).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Landing {
+    /// The hand's closing axis there, base frame (unit).
+    pub closing: Unit<Vector3<f64>>,
+    /// The finger opening the hand came down with, metres.
+    pub opening: f64,
+    /// How far above the planned grasp the approach stopped, metres.
+    pub short_by: f64,
+}
+
+/// An approach stopped this much short of the planned grasp or more came
+/// down on something (a finger on the object's top), not merely against
+/// its side: the arm's position control lags a few millimetres anyway.
+pub const LANDED_SHORT_M: f64 = 0.015;
+
+/// The grasps to try after `landing`, at most `tries` of them: first the
+/// same centre with the fingers turned a quarter turn (a long object lay
+/// along the closing axis with its end under a finger), then the centre
+/// moved a quarter of the opening towards each finger in turn (the object
+/// lay beside the grasp, under that finger). A quarter, not the half that
+/// would put the centre where the finger was: a wide object (a board
+/// eraser, 4.5 to 6 cm in the Katana's 7.5 cm hand) is caught only within
+/// about a centimetre of its middle, and half the opening steps over it.
+/// Of the two sides, the one towards the locator's other hypotheses near
+/// the grasp goes first, as the object the detector saw more of lies that
+/// way; without any, the side along the closing axis.
+pub fn recentred_grasps(
+    attempted: &grasp_hypothesis_t,
+    landing: &Landing,
+    others: &[grasp_hypothesis_t],
+    tries: usize,
+) -> Vec<grasp_hypothesis_t> {
+    let shift = landing.closing.into_inner() * (landing.opening / 4.0);
+    let at = Point3::from(attempted.position);
+    let pull: f64 = others
+        .iter()
+        .map(|h| Point3::from(h.position) - at)
+        .filter(|d| d.norm() <= landing.opening)
+        .map(|d| d.dot(&landing.closing))
+        .sum();
+    let first = if pull < 0.0 { -1.0 } else { 1.0 };
+    let moved = |side: f64| {
+        let p = at + shift * side;
+        grasp_hypothesis_t {
+            position: [p.x, p.y, p.z],
+            ..attempted.clone()
+        }
+    };
+    let turned = grasp_hypothesis_t {
+        wrist_angle: (attempted.wrist_angle + std::f64::consts::FRAC_PI_2)
+            .rem_euclid(std::f64::consts::PI),
+        ..attempted.clone()
+    };
+    [turned, moved(first), moved(-first)]
+        .into_iter()
+        .take(tries)
+        .collect()
+}
+
+/// At most this many grasps follow a landing ([`recentred_grasps`]).
+pub const MAX_RECENTRE_TRIES: usize = 3;
 
 fn timed_out(message: impl Into<String>) -> StepFailure {
     fail(pick_result_t::OUTCOME_TIMED_OUT, message)
@@ -1027,7 +1103,14 @@ impl<'a> Executive<'a> {
     }
 
     /// Grasp, lift and hold with a planned result; Ok(opening held) or why not.
-    fn execute(&mut self, plan: &plan_result_t) -> Result<f64, StepFailure> {
+    /// With `short_lift_after_landing`, a hand that came down on the object
+    /// and closed on nothing rises only [`LANDED_RISE_M`] before the next
+    /// grasp of the same object.
+    fn execute(
+        &mut self,
+        plan: &plan_result_t,
+        short_lift_after_landing: bool,
+    ) -> Result<f64, StepFailure> {
         self.gripper(plan.opening, "opening the hand")?;
         // Guarded too: the object is not in the planner's world, and a hand
         // swept into it faults the arm; stopped, the next hypothesis can try.
@@ -1037,12 +1120,13 @@ impl<'a> Executive<'a> {
             PlanStart::LeadIn,
             Guard::FailOnContact,
         )?;
-        self.publish_trajectory(
+        let reached = self.publish_trajectory(
             plan.approach.clone(),
             "approaching the grasp",
             PlanStart::LeadIn,
             Guard::StopOnContact,
         )?;
+        let landing = self.landing(plan, &reached);
         let closed = self.gripper(0.0, "closing the hand")?;
         // Something between the fingers keeps them apart; an empty hand
         // closes fully (the paper's check from the gripper opening).
@@ -1066,16 +1150,37 @@ impl<'a> Executive<'a> {
             .refresh_status(self.cfg.status_timeout)?
             .positions
             .clone();
-        let lift = lift_from(&self.robot, &self.put_away_world, &now, &plan.lift)?;
+        let mut lift = lift_from(&self.robot, &self.put_away_world, &now, &plan.lift)?;
+        if short_lift_after_landing && landing.is_some() && empty(&closed, "").is_some() {
+            lift = rising_at_most(&self.robot, &lift, LANDED_RISE_M);
+        }
         self.publish_trajectory(lift, "lifting", PlanStart::Shifted, Guard::Off)?;
         if let Some(f) = empty(&closed, "was not caught") {
-            return Err(f);
+            return Err(StepFailure { landing, ..f });
         }
         let held = self.wait_robot_time(self.cfg.hold_seconds, "holding")?;
         if let Some(f) = empty(&held, "slipped out while held") {
             return Err(f);
         }
         Ok(held.gripper_opening)
+    }
+
+    /// Where the hand came down, if the approach of `plan` stopped at
+    /// `reached` at least [`LANDED_SHORT_M`] above its planned end.
+    fn landing(&self, plan: &plan_result_t, reached: &arm_status_t) -> Option<Landing> {
+        let end = plan.approach.points.last()?;
+        let planned = self.robot.tool_pose(&end.positions).ok()?;
+        let here = self.robot.tool_pose(&reached.positions).ok()?;
+        let short_by = (planned.translation.vector - here.translation.vector).norm();
+        if short_by < LANDED_SHORT_M {
+            return None;
+        }
+        let closing = Vector3::from(self.robot.config().gripper.closing_axis);
+        Some(Landing {
+            closing: Unit::try_new(planned.rotation * closing, 1e-9)?,
+            opening: plan.opening,
+            short_by,
+        })
     }
 
     /// Drops every message that arrived before this pick: images, status,
@@ -1269,22 +1374,47 @@ impl<'a> Executive<'a> {
         let mut remaining = self.ordered(hypotheses)?;
         let mut last_failure: Option<StepFailure> = None;
         let mut tried: Vec<[f64; 3]> = Vec::new();
-        for attempt in 0..=self.cfg.retries {
-            if attempt > 0 {
+        // Grasps of the last landing still to try (see `Landing`).
+        let mut recentred: Vec<grasp_hypothesis_t> = Vec::new();
+        let mut retries_left = self.cfg.retries;
+        for attempt in 0.. {
+            let recentring = !recentred.is_empty();
+            if attempt > 0 && !recentring {
+                if retries_left == 0 {
+                    break;
+                }
+                retries_left -= 1;
                 remaining = self.look_again(request.request_id, remaining, &tried)?;
             }
-            if remaining.is_empty() {
+            let candidates = if recentring {
+                recentred.clone()
+            } else {
+                remaining.clone()
+            };
+            if candidates.is_empty() {
                 break;
             }
-            let start = if attempt == 0 && self.viewpoints.is_empty() {
+            let start = if recentring {
+                // Lifted clear above the object: straight over from here.
+                self.refresh_status(self.cfg.status_timeout)?.clone()
+            } else if attempt == 0 && self.viewpoints.is_empty() {
                 status.clone()
             } else {
                 self.go_home("returning home before planning")?
             };
             // The grasp tried, reported even if it cannot be planned.
-            let attempted = std::mem::replace(grasp, remaining[0].clone());
-            let plan = self.plan(request.request_id, &start, &remaining)?;
+            let attempted = std::mem::replace(grasp, candidates[0].clone());
+            let plan = self.plan(request.request_id, &start, &candidates)?;
             if plan.outcome != plan_result_t::OUTCOME_PLANNED {
+                if recentring {
+                    tracing::info!(
+                        "executive: the moved grasps cannot be planned ({}); going on",
+                        plan.message
+                    );
+                    *grasp = attempted;
+                    recentred.clear();
+                    continue;
+                }
                 if last_failure.is_some() {
                     tracing::info!("executive: no retry: {}", plan.message);
                     *grasp = attempted;
@@ -1293,17 +1423,48 @@ impl<'a> Executive<'a> {
             }
             *grasp = plan.grasp.clone();
             tried.push(plan.grasp.position);
-            match self.execute(&plan) {
+            // Rise only a little if a grasp of this object follows a landing.
+            let short_lift = if recentring {
+                recentred.len() > 1
+            } else {
+                self.cfg.recentre_tries > 0
+            };
+            match self.execute(&plan, short_lift) {
                 Ok(o) => return Ok(o),
                 Err(f) if f.retryable => {
-                    let next = if attempt < self.cfg.retries {
-                        "; looking again for the next hypothesis"
+                    let chosen = (plan.chosen.max(0) as usize).min(candidates.len() - 1);
+                    if recentring {
+                        recentred.drain(..=chosen);
                     } else {
-                        ""
+                        remaining.drain(..=chosen.min(remaining.len() - 1));
+                        if let Some(landing) = &f.landing {
+                            recentred = recentred_grasps(
+                                &plan.grasp,
+                                landing,
+                                &remaining,
+                                self.cfg.recentre_tries,
+                            );
+                        }
+                    }
+                    let next = if recentred.is_empty() {
+                        if retries_left > 0 {
+                            "; looking again for the next hypothesis".to_string()
+                        } else {
+                            String::new()
+                        }
+                    } else {
+                        match (&f.landing, recentring) {
+                            (Some(l), false) => format!(
+                                "; it came down on the object {:.1} cm above the grasp: \
+                                 grasping again with the fingers turned, then with the centre \
+                                 {:.1} cm towards either finger",
+                                l.short_by * 100.0,
+                                l.opening * 25.0
+                            ),
+                            _ => "; the next moved grasp".to_string(),
+                        }
                     };
                     tracing::info!("executive: attempt {attempt} failed ({}){next}", f.message);
-                    let chosen = plan.chosen.max(0) as usize;
-                    remaining.drain(..=chosen.min(remaining.len() - 1));
                     last_failure = Some(f);
                     // Let go of whatever is half held before retrying.
                     self.gripper(self.robot.config().gripper.max_opening, "opening the hand")?;
@@ -1592,6 +1753,31 @@ fn lift_from(
          lifting {rise:.2} m straight up from where the hand is"
     );
     Ok(replanned.to_lcm(&planned.robot, planned.plan_id, planned.utime))
+}
+
+/// How far an empty hand that came down on the object rises before the
+/// next grasp of it, metres: clear of the object it stood on, without the
+/// whole lift and its way back down.
+pub const LANDED_RISE_M: f64 = 0.1;
+
+/// The first points of lift `t` up to the first whose hand is `rise`
+/// above the first's (all of them if none is).
+fn rising_at_most(robot: &Robot, t: &joint_trajectory_t, rise: f64) -> joint_trajectory_t {
+    let z = |p: &lcmtypes::stair::trajectory_point_t| {
+        robot.tool_pose(&p.positions).map(|x| x.translation.z).ok()
+    };
+    let Some(z0) = t.points.first().and_then(z) else {
+        return t.clone();
+    };
+    let keep = t
+        .points
+        .iter()
+        .position(|p| z(p).is_some_and(|h| h - z0 >= rise))
+        .map_or(t.points.len(), |i| i + 1);
+    let mut short = t.clone();
+    short.points.truncate(keep);
+    short.num_points = short.points.len() as i32;
+    short
 }
 
 /// Largest joint step between the configurations checked along a move.
@@ -1899,6 +2085,53 @@ mod tests {
         );
         assert_eq!(positions(not_tried(fresh.clone(), &[])), positions(fresh));
         assert!(not_tried(Vec::new(), &tried).is_empty());
+    }
+
+    #[test]
+    fn after_a_finger_lands_the_fingers_turn_then_the_centre_moves_to_each_finger() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let attempted = grasp_hypothesis_t {
+            position: [0.30, 0.0, 0.02],
+            wrist_angle: 2.0,
+            log_likelihood: -3.0,
+            ..empty_hypothesis()
+        };
+        let landing = Landing {
+            closing: Vector3::y_axis(),
+            opening: 0.07,
+            short_by: 0.03,
+        };
+        let positions = |hs: &[grasp_hypothesis_t]| -> Vec<[f64; 3]> {
+            hs.iter().map(|h| h.position).collect()
+        };
+        let near = |a: [f64; 3], b: [f64; 3]| (0..3).all(|i| (a[i] - b[i]).abs() < 1e-12);
+        let all = recentred_grasps(&attempted, &landing, &[], MAX_RECENTRE_TRIES);
+        assert_eq!(all.len(), 3);
+        // Turned a quarter, at the same centre (angles modulo pi).
+        assert!(near(all[0].position, attempted.position));
+        assert!((all[0].wrist_angle - (2.0 + FRAC_PI_2 - PI)).abs() < 1e-12);
+        // Then a quarter of the opening along the closing axis, +y first without
+        // other hypotheses; everything else as the attempted grasp.
+        assert!(near(all[1].position, [0.30, 0.0175, 0.02]), "{all:?}");
+        assert!(near(all[2].position, [0.30, -0.0175, 0.02]), "{all:?}");
+        for h in &all[1..] {
+            assert_eq!(h.wrist_angle, attempted.wrist_angle);
+            assert_eq!(h.log_likelihood, attempted.log_likelihood);
+        }
+        // Another hypothesis 3 cm towards -y pulls that side first; one
+        // further than the opening does not count.
+        let at = |y: f64| grasp_hypothesis_t {
+            position: [0.30, y, 0.02],
+            ..empty_hypothesis()
+        };
+        let pulled = recentred_grasps(&attempted, &landing, &[at(-0.03), at(0.2)], 3);
+        assert_eq!(
+            positions(&pulled[1..]),
+            positions(&[all[2].clone(), all[1].clone()])
+        );
+        // The count is a limit.
+        assert_eq!(recentred_grasps(&attempted, &landing, &[], 1).len(), 1);
+        assert!(recentred_grasps(&attempted, &landing, &[], 0).is_empty());
     }
 
     #[test]
@@ -2319,6 +2552,39 @@ mod tests {
         let empty = joint_trajectory_t::default();
         let e = lift_from(&robot, &world, &stopped, &empty).unwrap_err();
         assert!(e.message.contains("no points"), "{}", e.message);
+    }
+
+    #[test]
+    fn an_empty_hand_after_a_landing_rises_a_little_not_the_whole_lift() {
+        let robot = Robot::load("stair1").unwrap();
+        let world = planner::CollisionWorld::with_table(&robot, 0.0);
+        let mut planner = planner::Planner::new(
+            std::sync::Arc::new(robot.clone()),
+            world,
+            planner::PlannerOptions::default(),
+        )
+        .unwrap();
+        let home = robot.config().driver.home.clone();
+        let plan = planner
+            .plan_pick(&home, &nalgebra::Point3::new(0.28, 0.05, 0.03), 0.0)
+            .unwrap();
+        let lift = plan.lift.to_lcm(robot.name(), 7, 0);
+        let z = |p: &lcmtypes::stair::trajectory_point_t| {
+            robot.tool_pose(&p.positions).unwrap().translation.z
+        };
+        let z0 = z(&lift.points[0]);
+        assert!(z(lift.points.last().unwrap()) - z0 > 0.25, "the whole lift");
+        let short = rising_at_most(&robot, &lift, LANDED_RISE_M);
+        let n = short.points.len();
+        assert_eq!(short.num_points as usize, n);
+        assert!(n < lift.points.len());
+        // A prefix of the lift, times and all, ending on the first point
+        // that is high enough.
+        assert_eq!(short.points[..], lift.points[..n]);
+        assert!(z(&short.points[n - 1]) - z0 >= LANDED_RISE_M);
+        assert!(z(&short.points[n - 2]) - z0 < LANDED_RISE_M);
+        // A rise beyond the lift's keeps all of it.
+        assert_eq!(rising_at_most(&robot, &lift, 1.0), lift);
     }
 
     #[test]
