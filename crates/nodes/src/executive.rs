@@ -1150,12 +1150,13 @@ impl<'a> Executive<'a> {
             .refresh_status(self.cfg.status_timeout)?
             .positions
             .clone();
+        let not_caught = empty(&closed, "was not caught");
         let mut lift = lift_from(&self.robot, &self.put_away_world, &now, &plan.lift)?;
-        if short_lift_after_landing && landing.is_some() && empty(&closed, "").is_some() {
+        if short_lift_after_landing && landing.is_some() && not_caught.is_some() {
             lift = rising_at_most(&self.robot, &lift, LANDED_RISE_M);
         }
         self.publish_trajectory(lift, "lifting", PlanStart::Shifted, Guard::Off)?;
-        if let Some(f) = empty(&closed, "was not caught") {
+        if let Some(f) = not_caught {
             return Err(StepFailure { landing, ..f });
         }
         let held = self.wait_robot_time(self.cfg.hold_seconds, "holding")?;
