@@ -99,3 +99,37 @@ fn scripted_grasps_succeed_except_where_physics_says_no() {
     }
     assert!(surprises.is_empty(), "{}", surprises.join("\n"));
 }
+
+/// A tape roll, a coil and a bowl are labelled all the way round their
+/// ring (any azimuth is as good a grasp): that region is one the hand
+/// really holds, so a scripted pick at the side opposite the first label
+/// lifts each of them on STAIR 1.
+#[test]
+fn round_objects_are_held_at_the_far_side_of_their_ring() {
+    let r = Robot::load("stair1").unwrap();
+    let options = PickOptions {
+        hold: 2.0,
+        ..PickOptions::default()
+    };
+    for class in [
+        ObjectClass::DuctTape,
+        ObjectClass::CoiledWire,
+        ObjectClass::Bowl,
+    ] {
+        let o = SimOptions::new(scene_for(class), ObjectSpec::Class(class), 1);
+        let (mut s, _) = placed_for_pick(&r, &o, &options).unwrap();
+        let labels = &mut s.world.objects[0].model.grasps;
+        // The first label, then the ring's chords from the next azimuth on.
+        let opposite = labels[labels.len() / 2].clone();
+        let first = labels[0].centre();
+        let (a, b) = (
+            first.y.atan2(first.x),
+            opposite.centre().y.atan2(opposite.centre().x),
+        );
+        let apart = (a - b).rem_euclid(std::f64::consts::TAU).to_degrees();
+        assert!((150.0..=210.0).contains(&apart), "{class}: {apart} degrees");
+        *labels = vec![opposite];
+        let rep = run_pick(&mut s, &options);
+        assert!(rep.success, "{class} at the far side: {}", rep.reason);
+    }
+}

@@ -789,6 +789,28 @@ fn pencil(rng: &mut impl Rng) -> Draft {
 
 // --------------------------------------------------------- novel classes --
 
+/// Longest chord [`all_round`] lays round a ring: chords of 2 cm cut
+/// inside the circle by at most 1 mm for the 5 cm radius of a large roll.
+const RING_CHORD_M: f64 = 0.02;
+
+/// Fewest chords round a ring: 24 keep each chord's closing direction
+/// within 7.5 degrees of the radius at its ends.
+const RING_MIN_CHORDS: usize = 24;
+
+/// A label on a part round about the object's vertical axis, then the same
+/// label at every other azimuth ([`GraspLabel::around_z`]): any azimuth of
+/// a tape roll's wall, a coil or a bowl's rim is grasped alike, so the
+/// whole ring is the grasp region the demo measures its error against.
+/// The labelled azimuth stays first.
+fn all_round(label: GraspLabel) -> Vec<GraspLabel> {
+    let c = label.centre();
+    let circumference = 2.0 * PI * c.x.hypot(c.y);
+    let segments = ((circumference / RING_CHORD_M).ceil() as usize).max(RING_MIN_CHORDS);
+    std::iter::once(label.clone())
+        .chain(label.around_z(segments).into_iter().skip(1))
+        .collect()
+}
+
 /// A label for grasping a flat-ish object across its width (y) from above.
 fn across_width(x0: f64, x1: f64, z: f64, half_width: f64) -> GraspLabel {
     GraspLabel::segment(
@@ -886,13 +908,13 @@ fn duct_tape(rng: &mut impl Rng) -> Draft {
     // Near the top of the wall: fingers inside and outside the roll.
     let rm = (ri + ro) / 2.0;
     let half_wall = (ro - ri) / 2.0;
-    d.grasps.push(GraspLabel::segment(
+    d.grasps.extend(all_round(GraspLabel::segment(
         Point3::new(rm, 0.0, h - half_wall),
         Point3::new(rm, 0.0, h - half_wall),
         half_wall,
         -Vector3::z(),
         Vector3::x(),
-    ));
+    )));
     d.resting = vec![
         RestingPose {
             weight: 0.8,
@@ -1352,12 +1374,12 @@ fn coiled_wire(rng: &mut impl Rng) -> Draft {
         density::COPPER_WIRE,
     );
     let zc = rw + pitch * turns / 2.0;
-    d.grasps.push(GraspLabel::round(
+    d.grasps.extend(all_round(GraspLabel::round(
         Point3::new(rc, -0.01, zc),
         Point3::new(rc, 0.01, zc),
         pitch * turns / 2.0,
         -Vector3::z(),
-    ));
+    )));
     d
 }
 
@@ -1497,13 +1519,13 @@ fn bowl(rng: &mut impl Rng) -> Draft {
     );
     // On the rim's rounded top, where a pinch grasp closes across the wall.
     let top = depth + 0.004;
-    d.grasps.push(GraspLabel::segment(
+    d.grasps.extend(all_round(GraspLabel::segment(
         Point3::new(r - t / 2.0, 0.0, top),
         Point3::new(r - t / 2.0, 0.0, top),
         t / 2.0,
         -Vector3::z(),
         Vector3::x(),
-    ));
+    )));
     d.resting = vec![
         RestingPose {
             weight: 0.8,

@@ -160,6 +160,36 @@ impl GraspLabel {
         Some(off.min(std::f64::consts::PI - off))
     }
 
+    /// The label carried all the way round the object frame's z axis, for
+    /// a part that is round about it (a tape roll's wall, a bowl's rim, a
+    /// coil): `segments` chords of the circle through the label's centre,
+    /// each with the label's radius and its gripper directions turned with
+    /// it. Every azimuth of such a part is as good a grasp as the one
+    /// labelled, so the region a pinch grasp holds (the paper's measure of
+    /// error, Sec. 3.2) is the whole ring. A round label's axis becomes
+    /// its chord.
+    pub fn around_z(&self, segments: usize) -> Vec<GraspLabel> {
+        let segments = segments.max(3);
+        let half = std::f64::consts::PI / segments as f64;
+        let c = self.centre();
+        (0..segments)
+            .map(|k| {
+                let turn =
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 2.0 * half * k as f64);
+                let a = turn * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -half) * c;
+                let b = turn * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), half) * c;
+                GraspLabel {
+                    a,
+                    b,
+                    radius: self.radius,
+                    approach: turn * self.approach,
+                    closing: turn * self.closing,
+                    round_about: self.round_about.and_then(|_| Unit::try_new(b - a, 1e-12)),
+                }
+            })
+            .collect()
+    }
+
     /// The same label in another frame (`iso` maps this frame to that one).
     pub fn transformed(&self, iso: &Isometry3<f64>) -> GraspLabel {
         GraspLabel {

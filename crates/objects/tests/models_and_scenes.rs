@@ -490,3 +490,56 @@ fn the_paper_s_error_counts_from_the_grasp_region_not_the_label_s_axis() {
     let p = Point3::new(0.0, 0.0, 0.02);
     assert!((point.offset_from_axis(&p).norm() - 0.02).abs() < 1e-12);
 }
+
+/// A tape roll, a coil of wire and a bowl are round about their vertical
+/// axis: a pinch grasp at any azimuth of the labelled ring is in the grasp
+/// region and closes across it, while the ring's middle (where no part is)
+/// stays outside.
+#[test]
+fn round_objects_are_labelled_all_the_way_round() {
+    use nalgebra::Point3;
+    for class in [
+        ObjectClass::DuctTape,
+        ObjectClass::CoiledWire,
+        ObjectClass::Bowl,
+    ] {
+        for seed in 0..3 {
+            let m = class.sample_seeded(seed);
+            let name = format!("{class} seed {seed}");
+            let first = m.grasps[0].centre();
+            assert!(first.y.abs() < 1e-12 && first.x > 0.0, "{name}: {first:?}");
+            let ring = first.x;
+            for k in 0..72 {
+                let azimuth = (k as f64 * 5.0).to_radians();
+                let p = Point3::new(ring * azimuth.cos(), ring * azimuth.sin(), first.z);
+                let nearest = m
+                    .grasps
+                    .iter()
+                    .min_by(|a, b| {
+                        a.offset_from_axis(&p)
+                            .norm()
+                            .total_cmp(&b.offset_from_axis(&p).norm())
+                    })
+                    .unwrap();
+                assert_eq!(
+                    nearest.distance_from_region(&p),
+                    0.0,
+                    "{name} at {k} x 5 deg"
+                );
+                let closing = nearest.horizontal_closing_error(azimuth).unwrap();
+                assert!(
+                    closing < 12f64.to_radians(),
+                    "{name} at {k} x 5 deg: closing {} deg off the radius",
+                    closing.to_degrees()
+                );
+            }
+            let middle = Point3::new(0.0, 0.0, first.z);
+            assert!(
+                m.grasps
+                    .iter()
+                    .all(|g| g.distance_from_region(&middle) > 0.01),
+                "{name}: the ring's empty middle counts as a grasp"
+            );
+        }
+    }
+}
