@@ -1,0 +1,155 @@
+//! Simulated picks through the whole stack, one per training class and per
+//! novel object (issue 9): `stair demo --trials 22 --seed 200`, the
+//! detector, locator, planner, executive and simulator as processes over
+//! udpm in a private namespace, trial k picking the k-th object of the
+//! rotation (the five training classes, then the novel objects) from the
+//! scene of seed 200 + k.
+//!
+//! Every object must be picked up by the simulator's judgement (lifted and
+//! still in the hand after the hold) except those in `KNOWN_FAILURES`, each
+//! with the reason; an object that starts failing, or a listed one that
+//! starts succeeding, fails this test, so that the list stays true. The
+//! run is in lockstep, so it repeats exactly on any machine.
+
+mod common;
+
+use serde_json::Value;
+use std::path::Path;
+
+/// The first scene's seed: the first half of the README's
+/// `stair demo --trials 44 --hold 5 --seed 200`.
+const SEED: &str = "200";
+
+/// (object, why the pick of seed 200's rotation fails).
+const KNOWN_FAILURES: &[(&str, &str)] = &[
+    (
+        "book",
+        "lying flat: wider than the 7.5 cm hand across the cover, and a finger cannot pass under it to close across the thickness (footnote 2)",
+    ),
+    ("keys", "a flat bunch 2-3 mm thick: the closing plates pass over it"),
+    ("toothbrush", "the grasp point is 3.5 cm off the handle: the hand closes beside it"),
+    (
+        "jug",
+        "tall: the grasp point is 6.8 cm off the handle and the hand, coming down from above, meets the jug's body",
+    ),
+    ("translucent-box", "8-13 cm wide everywhere; the Katana's fingers open 7.5 cm"),
+    (
+        "cellphone",
+        "5-7.8 cm wide with fully rounded edges: the closing plates squeeze it out (seed 316's ground truth shows it)",
+    ),
+    ("plate", "lying flat, its only part narrower than the hand is the rim, which the palm cannot clear"),
+    ("spoon", "flat on the table, 2-3 mm thick: the closing plates pass over it"),
+    ("fork", "flat on the table, 2.5 mm thick: the closing plates pass over it"),
+];
+
+fn known(object: &str) -> Option<&'static str> {
+    KNOWN_FAILURES
+        .iter()
+        .find(|(o, _)| *o == object)
+        .map(|(_, why)| *why)
+}
+
+fn picked_up(t: &Value) -> bool {
+    t["outcome"] == "succeeded" && t["sim_lifted"] == true
+}
+
+#[test]
+fn every_object_is_picked_up_except_where_the_list_says_why_not() {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("picks");
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).expect("creating the output directory");
+    let model = common::stack::model_path();
+    let args = [
+        "demo",
+        "--trials",
+        "22",
+        "--seed",
+        SEED,
+        "--hold",
+        "5",
+        "--model",
+        model.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let run = common::stair(&args, &out);
+    let stdout = String::from_utf8_lossy(&run.stdout).to_string();
+    std::fs::write(out.join("demo.log"), &run.stderr).expect("writing demo.log");
+    assert!(
+        run.status.success(),
+        "stair {args:?} failed ({}):\n{stdout}\n(logs in {})",
+        run.status,
+        out.join("demo.log").display()
+    );
+    let report: Value = serde_json::from_slice(
+        &std::fs::read(out.join("report.json")).expect("report.json written"),
+    )
+    .expect("report.json is JSON");
+    let trials = report["trials"].as_array().expect("trials");
+
+    // Each of the 22 objects once: the five training classes, then the novel ones.
+    let objects: Vec<&str> = trials
+        .iter()
+        .map(|t| t["object"].as_str().expect("an object"))
+        .collect();
+    assert_eq!(objects.len(), 22, "{objects:?}");
+    assert_eq!(
+        &objects[..5],
+        ["mug", "martini-glass", "eraser", "book", "pencil"]
+    );
+    let mut distinct = objects.clone();
+    distinct.sort_unstable();
+    distinct.dedup();
+    assert_eq!(distinct.len(), 22, "an object twice: {objects:?}");
+    for (o, _) in KNOWN_FAILURES {
+        assert!(objects.contains(o), "KNOWN_FAILURES names {o}, never tried");
+    }
+
+    let mut surprises = Vec::new();
+    for t in trials {
+        let object = t["object"].as_str().unwrap();
+        let message = t["message"].as_str().unwrap_or("");
+        let ok = picked_up(t);
+        eprintln!(
+            "{object:16} {} {message}",
+            if ok { "picked" } else { "FAILED" }
+        );
+        match (ok, known(object)) {
+            (true, Some(_)) => surprises.push(format!(
+                "{object} is picked up now: take it off KNOWN_FAILURES"
+            )),
+            (false, None) => surprises.push(format!(
+                "{object} was not picked up ({}): {message}",
+                t["outcome"]
+            )),
+            (true, None) => {
+                // A pick the simulator saw held was judged where the hand
+                // closed: the report says how far that was from the labels.
+                let e = t["grasp_error_m"].as_f64();
+                assert!(
+                    e.is_some_and(|e| e.is_finite() && e >= 0.0),
+                    "{object}: a pick without a grasp point error: {t}"
+                );
+            }
+            (false, Some(_)) => assert_ne!(
+                t["outcome"], "timed_out",
+                "{object}: a known failure must fail, not hang: {t}"
+            ),
+        }
+    }
+    assert!(
+        surprises.is_empty(),
+        "{}\n{stdout}\n(logs in {})",
+        surprises.join("\n"),
+        out.join("demo.log").display()
+    );
+    // The table's groups count the same picks.
+    let picked = trials.iter().filter(|t| picked_up(t)).count();
+    let groups: u64 = report["groups"]
+        .as_array()
+        .expect("groups")
+        .iter()
+        .map(|g| g["succeeded"].as_u64().expect("succeeded"))
+        .sum();
+    assert_eq!(groups, picked as u64, "{}", report["groups"]);
+}
