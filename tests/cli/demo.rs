@@ -170,6 +170,21 @@ fn the_table_demo_reports_each_trial_with_stage_times_and_snapshots() {
         stdout.contains(&format!("training classes: {picked}/2 picked")),
         "{stdout}"
     );
+    // Of the two, Table 1 has a row for the mug only (the martini glass
+    // was a training class the real robot never picked).
+    let table1 = report["paper_table1"].as_array().expect("paper_table1");
+    assert_eq!(table1.len(), 1, "{report}");
+    assert_eq!(table1[0]["half"], "objects similar to the training classes");
+    assert_eq!(table1[0]["trials"], 1);
+    assert_eq!(table1[0]["paper_success_rate"], 0.9);
+    let mug_picked = rows[0]["succeeded"].as_u64().unwrap();
+    assert_eq!(table1[0]["succeeded"].as_u64(), Some(mug_picked));
+    assert!(
+        stdout.contains(&format!(
+            "Table 1's objects similar to the training classes: {mug_picked}/1 picked"
+        )),
+        "{stdout}"
+    );
     for (k, t) in trials.iter().enumerate() {
         let snaps = out.join(format!("trial-{k:02}-{}", t["object"].as_str().unwrap()));
         let pngs = std::fs::read_dir(&snaps)

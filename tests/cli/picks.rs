@@ -152,4 +152,28 @@ fn every_object_is_picked_up_except_where_the_list_says_why_not() {
         .map(|g| g["succeeded"].as_u64().expect("succeeded"))
         .sum();
     assert_eq!(groups, picked as u64, "{}", report["groups"]);
+    // Table 1's halves: its 6 classes similar to the training ones (the
+    // martini glass is not among them) and its 11 novel ones (no dishware).
+    let table1 = report["paper_table1"].as_array().expect("paper_table1");
+    let halves: Vec<(&str, u64)> = table1
+        .iter()
+        .map(|h| (h["half"].as_str().unwrap(), h["trials"].as_u64().unwrap()))
+        .collect();
+    assert_eq!(
+        halves,
+        [
+            ("objects similar to the training classes", 6),
+            ("novel objects", 11)
+        ]
+    );
+    let not_in_table1 = ["martini-glass", "bowl", "plate", "spoon", "fork"];
+    let picked_in_table1 = trials
+        .iter()
+        .filter(|t| picked_up(t) && !not_in_table1.contains(&t["object"].as_str().unwrap()))
+        .count();
+    let table1_picked: u64 = table1
+        .iter()
+        .map(|h| h["succeeded"].as_u64().unwrap())
+        .sum();
+    assert_eq!(table1_picked, picked_in_table1 as u64, "{table1:?}");
 }

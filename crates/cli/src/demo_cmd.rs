@@ -1285,6 +1285,44 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
         groups.push(json!({"group": group, "trials": ts.len(), "succeeded": ok,
             "mean_error_cm": mean_cm(&region), "mean_axis_error_cm": mean_cm(&axis)}));
     }
+    // Like for like with the paper: Table 1's halves hold only the classes
+    // it has rows for (no martini glass, no dishware), with its figures.
+    // Table 1 is STAIR 1 picking objects off a table (or off boxes on it).
+    let mut table1 = Vec::new();
+    let like_table1 = args.robot == "stair1" && args.scene != "dishwasher";
+    for half in objects::Table1Half::BOTH
+        .into_iter()
+        .filter(|_| like_table1)
+    {
+        let ts: Vec<&Trial> = trials
+            .iter()
+            .filter(|t| {
+                t.object
+                    .parse::<objects::ObjectClass>()
+                    .is_ok_and(|c| c.table1_half() == Some(half))
+            })
+            .collect();
+        if ts.is_empty() {
+            continue;
+        }
+        let ok = ts.iter().filter(|t| t.picked_up()).count();
+        let region: Vec<f64> = ts.iter().filter_map(|t| t.region_error).collect();
+        println!(
+            "Table 1's {}: {ok}/{} picked ({:.0} %; paper {:.1} %), mean error {} cm (paper {:.2} cm)",
+            half.name(),
+            ts.len(),
+            100.0 * ok as f64 / ts.len() as f64,
+            100.0 * half.paper_success_rate(),
+            text(mean_cm(&region)),
+            half.paper_mean_error_cm(),
+        );
+        table1.push(
+            json!({"half": half.name(), "trials": ts.len(), "succeeded": ok,
+            "mean_error_cm": mean_cm(&region),
+            "paper_success_rate": half.paper_success_rate(),
+            "paper_mean_error_cm": half.paper_mean_error_cm()}),
+        );
+    }
     let detail: Vec<_> = trials
         .iter()
         .map(|t| {
@@ -1303,7 +1341,7 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
             })
         })
         .collect();
-    let report = json!({"robot": args.robot, "scene": args.scene, "per_object": rows, "groups": groups, "trials": detail});
+    let report = json!({"robot": args.robot, "scene": args.scene, "per_object": rows, "groups": groups, "paper_table1": table1, "trials": detail});
     let path = args.out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", path.display()))?;

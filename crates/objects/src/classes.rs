@@ -91,6 +91,43 @@ classes! {
     Fork => "fork", false;
 }
 
+/// The two halves of the paper's Table 1, with the figures the real STAIR 1
+/// reached on each (Sec. 6.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Table1Half {
+    /// "Objects similar to ones trained on".
+    SimilarToTraining,
+    /// "Novel objects".
+    Novel,
+}
+
+impl Table1Half {
+    pub const BOTH: [Table1Half; 2] = [Table1Half::SimilarToTraining, Table1Half::Novel];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Table1Half::SimilarToTraining => "objects similar to the training classes",
+            Table1Half::Novel => "novel objects",
+        }
+    }
+
+    /// Table 1's overall grasp success rate of this half.
+    pub fn paper_success_rate(self) -> f64 {
+        match self {
+            Table1Half::SimilarToTraining => 0.90,
+            Table1Half::Novel => 0.878,
+        }
+    }
+
+    /// Table 1's overall mean absolute error of this half, centimetres.
+    pub fn paper_mean_error_cm(self) -> f64 {
+        match self {
+            Table1Half::SimilarToTraining => 1.80,
+            Table1Half::Novel => 1.86,
+        }
+    }
+}
+
 /// A class name that is not one of [`ObjectClass::ALL`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("unknown object class {name:?}, expected one of: {}", ObjectClass::ALL.iter().map(|c| c.name()).collect::<Vec<_>>().join(", "))]
@@ -131,6 +168,24 @@ impl ObjectClass {
     /// The novel classes, never used for training.
     pub fn novel() -> impl Iterator<Item = ObjectClass> {
         Self::ALL.iter().copied().filter(|c| !c.is_training())
+    }
+
+    /// The half of the paper's Table 1 (STAIR 1 picking objects off a
+    /// table, Sec. 6.2) that has a row for this class. `None` for the
+    /// classes Table 1 does not test: the martini glass (a training class
+    /// only) and the dishware of the dishwasher and kitchen experiments
+    /// (Sec. 6.3, 6.5: bowls, plates, spoons and forks).
+    pub fn table1_half(self) -> Option<Table1Half> {
+        use ObjectClass::*;
+        match self {
+            // "Mugs, Pens, Wine glass, Books, Eraser/Cellphone".
+            Mug | Pencil | WineGlass | Book | Eraser | Cellphone => {
+                Some(Table1Half::SimilarToTraining)
+            }
+            Stapler | DuctTape | Keys | Marker | Screwdriver | Toothbrush | KnifeCutter | Jug
+            | TranslucentBox | PowerHorn | CoiledWire => Some(Table1Half::Novel),
+            MartiniGlass | Bowl | Plate | Spoon | Fork => None,
+        }
     }
 
     /// A random instance: dimensions, proportions, colours and textures
@@ -1643,5 +1698,26 @@ mod tests {
             5
         );
         assert_eq!(ObjectClass::novel().count(), 17);
+    }
+
+    #[test]
+    fn table1_has_rows_for_the_classes_the_paper_picked_off_a_table() {
+        let half = |h| {
+            ObjectClass::ALL
+                .iter()
+                .filter(|c| c.table1_half() == h)
+                .map(|c| c.name())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            half(Some(Table1Half::SimilarToTraining)),
+            ["mug", "eraser", "book", "pencil", "cellphone", "wine-glass"]
+        );
+        assert_eq!(half(Some(Table1Half::Novel)).len(), 11);
+        assert!(half(Some(Table1Half::Novel)).contains(&"coiled-wire"));
+        assert_eq!(
+            half(None),
+            ["martini-glass", "bowl", "plate", "spoon", "fork"]
+        );
     }
 }
