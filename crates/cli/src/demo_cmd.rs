@@ -1208,6 +1208,43 @@ fn label_error(
         .min_by(|a, b| a.0.norm().total_cmp(&b.0.norm()))
 }
 
+/// The picks and mean errors over a set of trials: one row of a summary.
+struct Tally {
+    trials: usize,
+    picked: usize,
+    /// Mean distance to the grasp region (the paper's measure), cm.
+    region_mean_cm: Option<f64>,
+    /// Mean distance to the labels' axes, cm.
+    axis_mean_cm: Option<f64>,
+}
+
+impl Tally {
+    /// `None` for no trials, so that an empty group prints no row.
+    fn of<'a>(trials: impl Iterator<Item = &'a Trial>) -> Option<Tally> {
+        let ts: Vec<&Trial> = trials.collect();
+        if ts.is_empty() {
+            return None;
+        }
+        let region: Vec<f64> = ts.iter().filter_map(|t| t.region_error).collect();
+        let axis: Vec<f64> = ts.iter().filter_map(|t| t.error).collect();
+        Some(Tally {
+            trials: ts.len(),
+            picked: ts.iter().filter(|t| t.picked_up()).count(),
+            region_mean_cm: mean_cm(&region),
+            axis_mean_cm: mean_cm(&axis),
+        })
+    }
+
+    fn success_percent(&self) -> f64 {
+        100.0 * self.picked as f64 / self.trials as f64
+    }
+}
+
+/// The mean of distances in metres, in cm; `None` for none.
+fn mean_cm(metres: &[f64]) -> Option<f64> {
+    (!metres.is_empty()).then(|| metres.iter().sum::<f64>() / metres.len() as f64 * 100.0)
+}
+
 fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
     let mut objects: Vec<&str> = Vec::new();
     for t in trials {
@@ -1226,17 +1263,13 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
         "sim lifted",
         "closing <30°"
     );
-    let mean_cm =
-        |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64 * 100.0);
     let text = |m: Option<f64>| m.map_or("-".to_string(), |m| format!("{m:.2}"));
     let mut rows = Vec::new();
     for o in &objects {
         let ts: Vec<&Trial> = trials.iter().filter(|t| t.object == *o).collect();
-        let errors: Vec<f64> = ts.iter().filter_map(|t| t.error).collect();
-        let mean = mean_cm(&errors);
-        let region: Vec<f64> = ts.iter().filter_map(|t| t.region_error).collect();
-        let region_mean = mean_cm(&region);
-        let ok = ts.iter().filter(|t| t.picked_up()).count();
+        let Some(tally) = Tally::of(ts.iter().copied()) else {
+            continue;
+        };
         let lifted = ts.iter().filter(|t| t.lifted).count();
         // The Appendix's requirement on orientation: within 30 degrees.
         let judged: Vec<f64> = ts.iter().filter_map(|t| t.closing_error).collect();
@@ -1244,10 +1277,10 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
         println!(
             "{:<16} {:>6} {:>14} {:>16} {:>12.0} {:>10} {:>13}",
             o,
-            ts.len(),
-            text(region_mean),
-            text(mean),
-            100.0 * ok as f64 / ts.len() as f64,
+            tally.trials,
+            text(tally.region_mean_cm),
+            text(tally.axis_mean_cm),
+            tally.success_percent(),
             lifted,
             if judged.is_empty() {
                 "-".to_string()
@@ -1255,7 +1288,7 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
                 format!("{within}/{}", judged.len())
             }
         );
-        rows.push(json!({"object": o, "trials": ts.len(), "mean_error_cm": region_mean, "mean_axis_error_cm": mean, "succeeded": ok, "sim_lifted": lifted, "closing_within_30_deg": within, "closing_judged": judged.len()}));
+        rows.push(json!({"object": o, "trials": tally.trials, "mean_error_cm": tally.region_mean_cm, "mean_axis_error_cm": tally.axis_mean_cm, "succeeded": tally.picked, "sim_lifted": lifted, "closing_within_30_deg": within, "closing_judged": judged.len()}));
     }
     // The paper's two summary figures (Sec. 6.2): similar-to-training and
     // novel objects.
@@ -1265,25 +1298,21 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
     };
     let mut groups = Vec::new();
     for (group, wanted) in [("training classes", true), ("novel objects", false)] {
-        let ts: Vec<&Trial> = trials
-            .iter()
-            .filter(|t| is_training(&t.object) == wanted)
-            .collect();
-        if ts.is_empty() {
+        let Some(t) = Tally::of(trials.iter().filter(|t| is_training(&t.object) == wanted)) else {
             continue;
-        }
-        let ok = ts.iter().filter(|t| t.picked_up()).count();
-        let region: Vec<f64> = ts.iter().filter_map(|t| t.region_error).collect();
-        let axis: Vec<f64> = ts.iter().filter_map(|t| t.error).collect();
+        };
         println!(
-            "{group}: {ok}/{} picked ({:.0} %), mean error {} cm ({} cm to the labels' axes)",
-            ts.len(),
-            100.0 * ok as f64 / ts.len() as f64,
-            text(mean_cm(&region)),
-            text(mean_cm(&axis)),
+            "{group}: {}/{} picked ({:.0} %), mean error {} cm ({} cm to the labels' axes)",
+            t.picked,
+            t.trials,
+            t.success_percent(),
+            text(t.region_mean_cm),
+            text(t.axis_mean_cm),
         );
-        groups.push(json!({"group": group, "trials": ts.len(), "succeeded": ok,
-            "mean_error_cm": mean_cm(&region), "mean_axis_error_cm": mean_cm(&axis)}));
+        groups.push(
+            json!({"group": group, "trials": t.trials, "succeeded": t.picked,
+            "mean_error_cm": t.region_mean_cm, "mean_axis_error_cm": t.axis_mean_cm}),
+        );
     }
     // Like for like with the paper: Table 1's halves hold only the classes
     // it has rows for (no martini glass, no dishware), with its figures.
@@ -1294,31 +1323,27 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
         .into_iter()
         .filter(|_| like_table1)
     {
-        let ts: Vec<&Trial> = trials
-            .iter()
-            .filter(|t| {
-                t.object
-                    .parse::<objects::ObjectClass>()
-                    .is_ok_and(|c| c.table1_half() == Some(half))
-            })
-            .collect();
-        if ts.is_empty() {
+        let in_half = |t: &&Trial| {
+            t.object
+                .parse::<objects::ObjectClass>()
+                .is_ok_and(|c| c.table1_half() == Some(half))
+        };
+        let Some(t) = Tally::of(trials.iter().filter(in_half)) else {
             continue;
-        }
-        let ok = ts.iter().filter(|t| t.picked_up()).count();
-        let region: Vec<f64> = ts.iter().filter_map(|t| t.region_error).collect();
+        };
         println!(
-            "Table 1's {}: {ok}/{} picked ({:.0} %; paper {:.1} %), mean error {} cm (paper {:.2} cm)",
+            "Table 1's {}: {}/{} picked ({:.0} %; paper {:.1} %), mean error {} cm (paper {:.2} cm)",
             half.name(),
-            ts.len(),
-            100.0 * ok as f64 / ts.len() as f64,
+            t.picked,
+            t.trials,
+            t.success_percent(),
             100.0 * half.paper_success_rate(),
-            text(mean_cm(&region)),
+            text(t.region_mean_cm),
             half.paper_mean_error_cm(),
         );
         table1.push(
-            json!({"half": half.name(), "trials": ts.len(), "succeeded": ok,
-            "mean_error_cm": mean_cm(&region),
+            json!({"half": half.name(), "trials": t.trials, "succeeded": t.picked,
+            "mean_error_cm": t.region_mean_cm,
             "paper_success_rate": half.paper_success_rate(),
             "paper_mean_error_cm": half.paper_mean_error_cm()}),
         );
