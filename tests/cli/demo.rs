@@ -1,7 +1,8 @@
 //! `stair demo`, the README's main command, on short holds: every trial
 //! gets a row and a report entry with the stage times, the success column
 //! is the simulator's judgement, the snapshots are written, and the
-//! dishwasher scene makes one pick per rack slot, each for a rack item. Whether a grasp holds is
+//! dishwasher scene makes one pick per rack slot, each for a rack item,
+//! and the boxes scene plans in the table's world. Whether a grasp holds is
 //! the perception's business (issues 5, 6); these tests assert the job
 //! itself.
 
@@ -200,6 +201,28 @@ fn the_table_demo_reports_each_trial_with_stage_times_and_snapshots() {
         // One every 2 simulated seconds, over views, motions and the hold.
         assert!(pngs >= 3, "{pngs} snapshots in {}", snaps.display());
     }
+}
+
+/// Sec. 6.2 raised objects on cardboard boxes; the box stands where the
+/// robot does not know, so the planner's world is the table alone (a
+/// planner asked for a `boxes` world used to exit and end the demo).
+#[test]
+fn the_boxes_demo_plans_in_the_table_world() {
+    let out = out_dir("demo-boxes");
+    let (_, report) = demo(
+        &[
+            "--scene", "boxes", "--object", "book", "--seed", "202", "--trials", "1",
+        ],
+        &out,
+    );
+    assert_eq!(report["scene"], "boxes");
+    let t = &report["trials"][0];
+    check_pick(t);
+    assert_ne!(t["outcome"], "timed_out", "{t}");
+    // The planner planned: the pick got as far as moving the arm.
+    assert!(t["stages_s"]["plan"].is_f64(), "{t}");
+    // Off boxes on a table is still Table 1's setting.
+    assert_eq!(report["paper_table1"][0]["trials"], 1, "{report}");
 }
 
 #[test]

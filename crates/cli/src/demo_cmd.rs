@@ -784,8 +784,9 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         ],
     ))?;
     let mut locator = vec!["node".into(), "locator".into()];
-    if args.scene == "dishwasher" {
-        // Rack items are not where objects lie on a table.
+    if args.scene != "table" {
+        // Rack items, and objects set on boxes, are not at the heights
+        // where grasp points lie on a table.
         locator.push("--no-height-prior".into());
     }
     sup.start(node("locator", locator))?;
@@ -795,7 +796,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             "node".into(),
             "planner".into(),
             "--scene".into(),
-            args.scene.clone(),
+            planner_scene(&args.scene).into(),
         ],
     ))?;
     let mut executive = vec![
@@ -1149,6 +1150,16 @@ fn wait_ready(sup: &mut Supervisor, ready: &[(String, std::path::PathBuf)]) -> R
         }
     }
     Ok(())
+}
+
+/// The planner's world for a demo scene. The boxes that raise an object
+/// (Sec. 6.2) stand where the robot does not know, like the object, so the
+/// planner sees only the table; a rack is known furniture.
+fn planner_scene(scene: &str) -> &str {
+    match scene {
+        "boxes" => "table",
+        other => other,
+    }
 }
 
 /// How long the nodes get to load their models and subscribe.

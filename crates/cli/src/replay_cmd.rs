@@ -31,7 +31,8 @@ pub struct ReplayArgs {
     /// model inside it is the one each candidates message names.
     #[arg(long, default_value = "config/models/default.json")]
     model: PathBuf,
-    /// The locator node ran with `--no-height-prior` (a dishwasher demo).
+    /// The locator node ran with `--no-height-prior` (a demo off the table:
+    /// `--scene boxes` or `dishwasher`).
     #[arg(long)]
     no_height_prior: bool,
 }
