@@ -15,7 +15,6 @@ use sim::{ObjectSpec, SimOptions};
 /// (robot, class, why it does not succeed).
 const KNOWN_FAILURES: &[(&str, &str, &str)] = &[
     // Physically out of reach of the hand.
-    ("stair1", "translucent-box", "8-13 cm wide everywhere; the Katana's fingers open 7.5 cm"),
     ("stair1", "plate", "lying flat, its only part narrower than the hand is the rim, which the palm cannot clear"),
     ("stair2", "plate", "lying flat, the rim grasp needs the hand below the table edge the WAM cannot reach"),
     ("stair2", "bowl", "rim grasp from above: the three-finger pair lands on the curved rim and squeezes it out (Sec. 6.3)"),

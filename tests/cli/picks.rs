@@ -9,12 +9,13 @@
 //! still in the hand after the hold) except those in `KNOWN_FAILURES`, each
 //! with the reason; an object that starts failing, or a listed one that
 //! starts succeeding, fails this test, so that the list stays true. The
-//! run is in lockstep, so it repeats exactly on any machine.
+//! run is in lockstep, so it repeats exactly on any machine. A second
+//! test has STAIR 2 pick the training classes and a stapler.
 
 mod common;
 
 use serde_json::Value;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The first scene's seed: the first half of the README's
 /// `stair demo --trials 44 --hold 5 --seed 200`.
@@ -32,79 +33,38 @@ const KNOWN_FAILURES: &[(&str, &str)] = &[
         "jug",
         "tall: the grasp point is 6.8 cm off the handle and the hand, coming down from above, meets the jug's body",
     ),
-    ("translucent-box", "8-13 cm wide everywhere; the Katana's fingers open 7.5 cm"),
-    (
-        "cellphone",
-        "5-7.8 cm wide with fully rounded edges: the closing plates squeeze it out (seed 316's ground truth shows it)",
-    ),
     ("plate", "lying flat, its only part narrower than the hand is the rim, which the palm cannot clear"),
     ("spoon", "flat on the table, 2-3 mm thick: the closing plates pass over it"),
     ("fork", "flat on the table, 2.5 mm thick: the closing plates pass over it"),
 ];
 
-fn known(object: &str) -> Option<&'static str> {
-    KNOWN_FAILURES
-        .iter()
-        .find(|(o, _)| *o == object)
-        .map(|(_, why)| *why)
+fn known(list: &[(&str, &'static str)], object: &str) -> Option<&'static str> {
+    list.iter().find(|(o, _)| *o == object).map(|(_, why)| *why)
 }
 
 fn picked_up(t: &Value) -> bool {
     t["outcome"] == "succeeded" && t["sim_lifted"] == true
 }
 
-#[test]
-fn every_object_is_picked_up_except_where_the_list_says_why_not() {
-    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("picks");
-    let _ = std::fs::remove_dir_all(&out);
-    std::fs::create_dir_all(&out).expect("creating the output directory");
-    let model = common::stack::model_path();
-    let args = [
-        "demo",
-        "--trials",
-        "22",
-        "--seed",
-        SEED,
-        "--hold",
-        "5",
-        "--model",
-        model.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    let run = common::stair(&args, &out);
-    let stdout = String::from_utf8_lossy(&run.stdout).to_string();
-    std::fs::write(out.join("demo.log"), &run.stderr).expect("writing demo.log");
-    assert!(
-        run.status.success(),
-        "stair {args:?} failed ({}):\n{stdout}\n(logs in {})",
-        run.status,
-        out.join("demo.log").display()
-    );
-    let report: Value = serde_json::from_slice(
-        &std::fs::read(out.join("report.json")).expect("report.json written"),
-    )
-    .expect("report.json is JSON");
-    let trials = report["trials"].as_array().expect("trials");
-
-    // Each of the 22 objects once: the five training classes, then the novel ones.
+/// Each trial must be picked up by the simulator's judgement unless
+/// `known_failures` lists its object, and each listed object must fail (without hanging):
+/// either surprise fails the test, so that the list stays true.
+fn check_against_known_failures(
+    trials: &[Value],
+    known_failures: &[(&str, &'static str)],
+    stdout: &str,
+    out: &Path,
+) {
     let objects: Vec<&str> = trials
         .iter()
         .map(|t| t["object"].as_str().expect("an object"))
         .collect();
-    assert_eq!(objects.len(), 22, "{objects:?}");
-    assert_eq!(
-        &objects[..5],
-        ["mug", "martini-glass", "eraser", "book", "pencil"]
-    );
-    let mut distinct = objects.clone();
-    distinct.sort_unstable();
-    distinct.dedup();
-    assert_eq!(distinct.len(), 22, "an object twice: {objects:?}");
-    for (o, _) in KNOWN_FAILURES {
-        assert!(objects.contains(o), "KNOWN_FAILURES names {o}, never tried");
+    for (o, _) in known_failures {
+        assert!(
+            objects.contains(o),
+            "the known failures name {o}, never tried"
+        );
     }
-
     let mut surprises = Vec::new();
     for t in trials {
         let object = t["object"].as_str().unwrap();
@@ -114,9 +74,9 @@ fn every_object_is_picked_up_except_where_the_list_says_why_not() {
             "{object:16} {} {message}",
             if ok { "picked" } else { "FAILED" }
         );
-        match (ok, known(object)) {
+        match (ok, known(known_failures, object)) {
             (true, Some(_)) => surprises.push(format!(
-                "{object} is picked up now: take it off KNOWN_FAILURES"
+                "{object} is picked up now: take it off the known failures"
             )),
             (false, None) => surprises.push(format!(
                 "{object} was not picked up ({}): {message}",
@@ -143,6 +103,62 @@ fn every_object_is_picked_up_except_where_the_list_says_why_not() {
         surprises.join("\n"),
         out.join("demo.log").display()
     );
+}
+
+/// Runs `stair demo` with `args` and a 5 s hold into a fresh directory
+/// named `name` (kept for reading a failure), and returns its standard
+/// output, its report and the directory.
+fn demo(name: &str, args: &[&str]) -> (String, Value, PathBuf) {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).expect("creating the output directory");
+    let model = common::stack::model_path();
+    let mut all = vec![
+        "demo",
+        "--hold",
+        "5",
+        "--model",
+        model.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    all.extend_from_slice(args);
+    let run = common::stair(&all, &out);
+    let stdout = String::from_utf8_lossy(&run.stdout).to_string();
+    std::fs::write(out.join("demo.log"), &run.stderr).expect("writing demo.log");
+    assert!(
+        run.status.success(),
+        "stair {all:?} failed ({}):\n{stdout}\n(logs in {})",
+        run.status,
+        out.join("demo.log").display()
+    );
+    let report: Value = serde_json::from_slice(
+        &std::fs::read(out.join("report.json")).expect("report.json written"),
+    )
+    .expect("report.json is JSON");
+    (stdout, report, out)
+}
+
+#[test]
+fn every_object_is_picked_up_except_where_the_list_says_why_not() {
+    let (stdout, report, out) = demo("picks", &["--trials", "22", "--seed", SEED]);
+    let trials = report["trials"].as_array().expect("trials");
+
+    // Each of the 22 objects once: the five training classes, then the novel ones.
+    let objects: Vec<&str> = trials
+        .iter()
+        .map(|t| t["object"].as_str().expect("an object"))
+        .collect();
+    assert_eq!(objects.len(), 22, "{objects:?}");
+    assert_eq!(
+        &objects[..5],
+        ["mug", "martini-glass", "eraser", "book", "pencil"]
+    );
+    let mut distinct = objects.clone();
+    distinct.sort_unstable();
+    distinct.dedup();
+    assert_eq!(distinct.len(), 22, "an object twice: {objects:?}");
+    check_against_known_failures(trials, KNOWN_FAILURES, &stdout, &out);
     // The table's groups count the same picks.
     let picked = trials.iter().filter(|t| picked_up(t)).count();
     let groups: u64 = report["groups"]
@@ -176,4 +192,47 @@ fn every_object_is_picked_up_except_where_the_list_says_why_not() {
         .map(|h| h["succeeded"].as_u64().unwrap())
         .sum();
     assert_eq!(table1_picked, picked_in_table1 as u64, "{table1:?}");
+}
+
+/// (object, why STAIR 2's pick of seed 200's rotation fails).
+const STAIR2_KNOWN_FAILURES: &[(&str, &str)] = &[
+    (
+        "book",
+        "lying flat: no finger of the three-finger hand can pass under it (footnote 2)",
+    ),
+    (
+        "pencil",
+        "lying down, 7 mm high: the fingers, kept 3 mm above the table, close over it without catching it, twice",
+    ),
+];
+
+/// STAIR 2: the WAM's three-finger hand and the fixed stereo camera (no
+/// views to move to, depth where stereo has it: Eq. 8), picking the first
+/// six objects of the rotation, the training classes and the stapler.
+#[test]
+fn stair2_picks_with_its_stereo_camera_and_three_finger_hand() {
+    let (stdout, report, out) = demo(
+        "picks-stair2",
+        &["--robot", "stair2", "--trials", "6", "--seed", SEED],
+    );
+    assert_eq!(report["robot"], "stair2");
+    let trials = report["trials"].as_array().expect("trials");
+    let objects: Vec<&str> = trials
+        .iter()
+        .map(|t| t["object"].as_str().expect("an object"))
+        .collect();
+    assert_eq!(
+        objects,
+        [
+            "mug",
+            "martini-glass",
+            "eraser",
+            "book",
+            "pencil",
+            "stapler"
+        ]
+    );
+    check_against_known_failures(trials, STAIR2_KNOWN_FAILURES, &stdout, &out);
+    // Table 1 is STAIR 1's: the report compares no STAIR 2 run with it.
+    assert_eq!(report["paper_table1"], serde_json::json!([]), "{report}");
 }

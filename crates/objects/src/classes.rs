@@ -1303,9 +1303,12 @@ fn jug(rng: &mut impl Rng) -> Draft {
 }
 
 fn translucent_box(rng: &mut impl Rng) -> Draft {
+    // A small storage or pencil box: narrower than the Katana's 7.5 cm
+    // opening across its width, as the paper's box was (STAIR 1 picked it
+    // in 3 of 4 trials, Table 1).
     let l = rng.gen_range(0.12..0.2);
-    let w = rng.gen_range(0.08..0.13);
-    let h = rng.gen_range(0.05..0.1);
+    let w = rng.gen_range(0.045..0.065);
+    let h = rng.gen_range(0.04..0.08);
     let wall = 0.002;
     let outer = meshgen::rounded_box(Vector3::new(l / 2.0, w / 2.0, h / 2.0), 0.006, 3);
     let mut inner = meshgen::rounded_box(
@@ -1439,8 +1442,11 @@ fn coiled_wire(rng: &mut impl Rng) -> Draft {
 }
 
 fn cellphone(rng: &mut impl Rng) -> Draft {
-    let l = rng.gen_range(0.11..0.15);
-    let w = l * rng.gen_range(0.45..0.52);
+    // A phone of the paper's time (a candybar or a closed flip phone,
+    // 4.5 to 6.5 cm wide), which the Katana's 7.5 cm hand spans across
+    // its width as the real one did (Table 1: picked in every trial).
+    let l = rng.gen_range(0.10..0.13);
+    let w = l * rng.gen_range(0.45..0.5);
     let t = rng.gen_range(0.009..0.014);
     let body = if rng.gen_bool(0.6) {
         Rgb::grey(rng.gen_range(0.02..0.3))
@@ -1452,7 +1458,10 @@ fn cellphone(rng: &mut impl Rng) -> Draft {
         "body",
         meshgen::rounded_box(
             Vector3::new(l / 2.0, w / 2.0, t / 2.0),
-            (t / 2.0).min(0.005),
+            // Flat sides between rounded edges, as on a real phone: a
+            // fully rounded side meets a finger plate in a line the phone
+            // pivots about and slips out of the hand.
+            0.002,
             3,
         )
         .transform(|p| p + Vector3::new(0.0, 0.0, t / 2.0)),
