@@ -258,12 +258,22 @@ fn the_dishwasher_demo_makes_one_pick_per_rack_slot() {
 fn the_same_seed_gives_the_same_pick() {
     // The simulator runs in lockstep with the executive: the world waits
     // while the stack thinks, so the pick cannot depend on how fast the
-    // processes (or this machine) run.
-    let picks: Vec<Vec<Value>> = ["demo-same-seed-a", "demo-same-seed-b"]
+    // processes (or this machine) run, nor on the trials run before it by
+    // the same processes: the second trial of a run is the same pick as
+    // its seed run alone.
+    let runs: [(&str, &[&str]); 3] = [
+        ("demo-same-seed-a", &["--trials", "1", "--seed", "200"]),
+        ("demo-same-seed-b", &["--trials", "1", "--seed", "200"]),
+        (
+            "demo-same-seed-second",
+            &["--object", "mug", "--trials", "2", "--seed", "199"],
+        ),
+    ];
+    let picks: Vec<Vec<Value>> = runs
         .iter()
-        .map(|name| {
+        .map(|(name, args)| {
             let out = out_dir(name);
-            let (_, report) = demo(&["--trials", "1", "--seed", "200"], &out);
+            let (_, report) = demo(args, &out);
             report["trials"]
                 .as_array()
                 .expect("trials")
@@ -284,6 +294,11 @@ fn the_same_seed_gives_the_same_pick() {
     // too, to the last bit.
     assert!(picks[0][0]["grasp_error_m"].is_f64(), "{:?}", picks[0]);
     assert_eq!(picks[0], picks[1]);
+    assert_eq!(picks[2].len(), 2);
+    assert_eq!(
+        picks[2][1], picks[0][0],
+        "trial 1 of a run against seed 200 alone"
+    );
 }
 
 #[test]

@@ -1197,15 +1197,18 @@ impl<'a> Executive<'a> {
             handled += 1;
         }
         while self.images.try_recv().is_some() {}
-        // A lockstep simulator waits for the release of the newest of these.
-        while let Some(item) = self.status.try_recv() {
-            if let Ok(s) = item {
-                self.received_utime = Some(s.message.utime);
-            }
-        }
+        while self.status.try_recv().is_some() {}
         while self.hypotheses.try_recv().is_some() {}
         while self.plans.try_recv().is_some() {}
         self.last_status = None;
+        // Lockstep: nothing is released until a status has been taken as
+        // the last one. A lockstep simulator sends the status it waits on
+        // again (every 0.5 s), so the pick starts from the status the
+        // simulator stands at, and its first command takes effect there
+        // whether that status came before the request or after it. Keeping
+        // the utime of a dropped status would release it unseen, and a
+        // trial's first move would start a status later or not, by timing.
+        self.received_utime = None;
     }
 
     /// Serves one pick request; never fails, the result says what happened.
@@ -2317,6 +2320,45 @@ mod tests {
             .expect("a new image")
             .expect("decodes");
         assert_eq!(fresh.message.utime, 5);
+    }
+
+    /// Lockstep: a pick's first move takes effect at the status the
+    /// simulator stands at, whether that status arrived before the request
+    /// (and was forgotten with the rest) or after it; a trial of a long
+    /// demo then repeats on its own.
+    #[test]
+    fn lockstep_releases_no_status_the_pick_has_not_taken() {
+        let lcm = Lcm::new("memq://").unwrap();
+        let cfg = ExecutiveConfig {
+            lockstep: true,
+            ..ExecutiveConfig::default()
+        };
+        let mut exec = Executive::new(&lcm, cfg).unwrap();
+        let ch = exec.robot.config().channels.clone();
+        let clock = lcm.subscribe::<sim_clock_t>(&ch.sim_clock, 10).unwrap();
+        // The simulator's first status, on the bus before the request.
+        let first = arm_status_t {
+            utime: 1_000,
+            robot: exec.robot.name().to_string(),
+            ..Default::default()
+        };
+        lcm.publish(&ch.arm_status, &first).unwrap();
+        lcm.handle_timeout(Duration::ZERO).unwrap();
+        exec.forget_queued();
+        exec.release_clock();
+        while matches!(lcm.handle_timeout(Duration::ZERO), Ok(true)) {}
+        assert!(
+            clock.try_recv().is_none(),
+            "released a status the pick never took"
+        );
+        // The simulator, waiting, sends it again: the pick starts there.
+        lcm.publish(&ch.arm_status, &first).unwrap();
+        let taken = exec.refresh_status(Duration::from_secs(1)).unwrap().utime;
+        assert_eq!(taken, 1_000);
+        exec.release_clock();
+        while matches!(lcm.handle_timeout(Duration::ZERO), Ok(true)) {}
+        let released = clock.try_recv().expect("a release").unwrap();
+        assert_eq!(released.message.utime, 1_000);
     }
 
     #[test]
