@@ -30,33 +30,9 @@ fn out_dir(name: &str) -> PathBuf {
     out
 }
 
+/// `stair demo ARGS` with a 2 s hold into `out`.
 fn demo(args: &[&str], out: &Path) -> (String, Value) {
-    let model = common::stack::model_path();
-    let mut all = vec![
-        "demo",
-        "--hold",
-        "2",
-        "--model",
-        model.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    all.extend_from_slice(args);
-    let run = common::stair(&all, out);
-    let stdout = String::from_utf8_lossy(&run.stdout).to_string();
-    assert!(
-        run.status.success(),
-        "stair {all:?} failed ({}):\n{stdout}\n{}",
-        run.status,
-        String::from_utf8_lossy(&run.stderr)
-    );
-    // The processes' logs, for whoever reads a failure below.
-    std::fs::write(out.join("demo.log"), &run.stderr).expect("writing demo.log");
-    let report = std::fs::read(out.join("report.json")).expect("report.json written");
-    (
-        stdout,
-        serde_json::from_slice(&report).expect("report.json is JSON"),
-    )
+    common::stack::demo(out, "2", args)
 }
 
 /// Checks what every pick's report entry must say, whatever its outcome.

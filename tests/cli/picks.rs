@@ -127,30 +127,7 @@ fn demo(name: &str, args: &[&str]) -> (String, Value, PathBuf) {
     let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&out);
     std::fs::create_dir_all(&out).expect("creating the output directory");
-    let model = common::stack::model_path();
-    let mut all = vec![
-        "demo",
-        "--hold",
-        "5",
-        "--model",
-        model.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    all.extend_from_slice(args);
-    let run = common::stair(&all, &out);
-    let stdout = String::from_utf8_lossy(&run.stdout).to_string();
-    std::fs::write(out.join("demo.log"), &run.stderr).expect("writing demo.log");
-    assert!(
-        run.status.success(),
-        "stair {all:?} failed ({}):\n{stdout}\n(logs in {})",
-        run.status,
-        out.join("demo.log").display()
-    );
-    let report: Value = serde_json::from_slice(
-        &std::fs::read(out.join("report.json")).expect("report.json written"),
-    )
-    .expect("report.json is JSON");
+    let (stdout, report) = common::stack::demo(&out, "5", args);
     (stdout, report, out)
 }
 

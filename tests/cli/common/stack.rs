@@ -161,6 +161,38 @@ pub fn model_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/models/default.json")
 }
 
+/// Runs `stair demo --hold HOLD --model <shipped> --out OUT ARGS...` with
+/// `out` as its working directory, keeps its logs in `out/demo.log` for
+/// whoever reads a failure, asserts it succeeded, and returns its standard
+/// output and its `report.json`.
+pub fn demo(out: &Path, hold: &str, args: &[&str]) -> (String, serde_json::Value) {
+    let model = model_path();
+    let mut all = vec![
+        "demo",
+        "--hold",
+        hold,
+        "--model",
+        model.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    all.extend_from_slice(args);
+    let run = super::stair(&all, out);
+    let stdout = String::from_utf8_lossy(&run.stdout).to_string();
+    std::fs::write(out.join("demo.log"), &run.stderr).expect("writing demo.log");
+    assert!(
+        run.status.success(),
+        "stair {all:?} failed ({}):\n{stdout}\n(logs in {})",
+        run.status,
+        out.join("demo.log").display()
+    );
+    let report = std::fs::read(out.join("report.json")).expect("report.json written");
+    (
+        stdout,
+        serde_json::from_slice(&report).expect("report.json is JSON"),
+    )
+}
+
 /// Whether the simulator's clock runs on its own or waits for the executive.
 #[derive(Clone, Copy, Debug)]
 pub enum SimClock {
