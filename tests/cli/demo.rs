@@ -2,7 +2,9 @@
 //! gets a row and a report entry with the stage times, the success column
 //! is the simulator's judgement, the snapshots are written, and the
 //! dishwasher scene makes one pick per rack slot, each for a rack item,
-//! and the boxes scene plans in the table's world. Whether a grasp holds is
+//! and the boxes scene plans in the table's world; an object the simulator
+//! cannot build is refused at once, and a recorded run replays bit for
+//! bit. Whether a grasp holds is
 //! the perception's business (issues 5, 6); these tests assert the job
 //! itself.
 
@@ -201,6 +203,57 @@ fn the_boxes_demo_plans_in_the_table_world() {
     assert_eq!(report["paper_table1"][0]["trials"], 1, "{report}");
 }
 
+/// An object or scene the simulator cannot build is refused before any
+/// process starts, naming what was asked for and what exists; the
+/// simulator used to exit with it while the demo waited two minutes for
+/// its first word.
+#[test]
+fn an_object_the_simulator_cannot_build_is_refused_before_anything_starts() {
+    let out = out_dir("demo-bad-object");
+    let missing = out.join("no-such-mesh.obj");
+    let missing = missing.to_str().unwrap();
+    for (args, names) in [
+        (
+            vec!["--object", "teapot"],
+            vec![
+                "--object teapot",
+                "unknown object \"teapot\"",
+                "martini-glass",
+            ],
+        ),
+        (
+            vec!["--object", missing],
+            vec![missing, "No such file or directory"],
+        ),
+        (
+            vec!["--scene", "kitchen"],
+            vec!["--scene kitchen", "table, boxes or dishwasher"],
+        ),
+    ] {
+        let model = common::stack::model_path();
+        let mut all = vec![
+            "demo",
+            "--trials",
+            "1",
+            "--model",
+            model.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        all.extend(&args);
+        let run = common::stair(&all, &out);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{args:?}: {stderr}");
+        for n in names {
+            assert!(stderr.contains(n), "{args:?}: {n:?} not in\n{stderr}");
+        }
+        assert!(
+            !stderr.contains("launch: started"),
+            "{args:?}: processes were started:\n{stderr}"
+        );
+    }
+}
+
 #[test]
 fn the_dishwasher_demo_makes_one_pick_per_rack_slot() {
     let out = out_dir("demo-dishwasher");
@@ -228,6 +281,53 @@ fn the_dishwasher_demo_makes_one_pick_per_rack_slot() {
         assert!(items.contains(&o), "{o} is not a rack item: {p}");
         assert_eq!(p["seed"], 0);
     }
+}
+
+/// The README's record-and-replay: a demo's bus, recorded by Debian's
+/// lcm-logger, re-runs through the detector and locator bit for bit (the
+/// detector's request ids included, which the replay once left at 0).
+#[test]
+fn a_recorded_demo_replays_bit_for_bit() {
+    let out = out_dir("demo-record");
+    let log = out.join("bus.lcm");
+    let (stdout, report) = demo(
+        &[
+            "--trials",
+            "1",
+            "--seed",
+            "200",
+            "--record",
+            log.to_str().unwrap(),
+        ],
+        &out,
+    );
+    assert!(stdout.contains("bus log:"), "{stdout}");
+    check_pick(&report["trials"][0]);
+    let model = common::stack::model_path();
+    let replay = common::stair(
+        &[
+            "replay",
+            log.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+        ],
+        &out,
+    );
+    let said = String::from_utf8_lossy(&replay.stdout);
+    assert!(
+        replay.status.success(),
+        "{said}\n{}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
+    // The pick's views and its locate request were all replayed.
+    assert!(
+        said.contains("locator: 1 requests re-located: 1 identical"),
+        "{said}"
+    );
+    assert!(
+        said.contains("identical: every replayed message matches the log bit for bit"),
+        "{said}"
+    );
 }
 
 #[test]

@@ -9,7 +9,9 @@ mod common;
 use common::{in_netns, path_str, stair};
 use lcm::log::{LogItem, LogReader};
 use lcm::Message;
-use lcmtypes::stair::{grasp_candidates_t, grasp_hypotheses_t, image_t, locate_request_t};
+use lcmtypes::stair::{
+    grasp_candidates_t, grasp_hypotheses_t, image_t, locate_request_t, pick_request_t,
+};
 use nalgebra::{Point3, Rotation3, Vector3};
 use objects::scene::{labelled_scene, SceneOptions};
 
@@ -145,7 +147,18 @@ fn a_recorded_detector_and_locator_run_replays_bit_for_bit_and_changes_are_repor
         image_utimes: views.iter().map(|v| v.utime).collect(),
         max_hypotheses: 5,
     };
-    let mut input = json_line(IMAGE_CHANNEL, &views[0]);
+    // The executive's pick request goes out before the views, as in a
+    // demo: the detector stamps its id on what it publishes, and the replay
+    // must stamp the same (it used to leave 0, and a demo's log never
+    // replayed identically).
+    let pick = pick_request_t {
+        utime: 1,
+        request_id: 42,
+        robot: "stair1".into(),
+        object_class: String::new(),
+    };
+    let mut input = json_line("PICK_REQUEST", &pick);
+    input += &json_line(IMAGE_CHANNEL, &views[0]);
     input += &json_line(IMAGE_CHANNEL, &depth);
     input += &json_line(IMAGE_CHANNEL, &views[1]);
     input += &json_line("LOCATE_REQUEST", &request);
@@ -186,6 +199,10 @@ fn a_recorded_detector_and_locator_run_replays_bit_for_bit_and_changes_are_repor
     // The run did real work, so that "identical" means something.
     let candidates = decoded::<grasp_candidates_t>(&evs);
     assert_eq!(candidates.len(), 2, "two candidates messages in the log");
+    assert!(
+        candidates.iter().all(|(_, _, c)| c.request_id == 42),
+        "the detector stamps the pick request's id"
+    );
     assert!(
         candidates.iter().all(|(_, _, c)| c.num_candidates > 0),
         "both views have candidates"

@@ -719,6 +719,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         );
     }
     let robot = Robot::load(&args.robot)?;
+    check_the_world(&robot, args)?;
     let camera = robot
         .config()
         .cameras
@@ -1020,6 +1021,9 @@ fn run_trial(
                 robot.config().channels.ground_truth
             );
         }
+        // A simulator that exited (a world it could not build) says so in
+        // its log; no need to wait the full time for it.
+        check_processes(sup)?;
         if let Some(Ok(t)) = truth.recv_timeout(lcm, Duration::from_millis(200))? {
             keep_if_this_world(latest_truth, seed, t.message);
         }
@@ -1164,6 +1168,27 @@ fn planner_scene(scene: &str) -> &str {
 
 /// How long the nodes get to load their models and subscribe.
 const NODE_READY_TIMEOUT_S: f64 = 120.0;
+
+/// Builds the first trial's world as its simulator will, so that an
+/// unknown scene or object, or a mesh file that is missing or unreadable,
+/// is an error before any process starts (the simulator would exit with it
+/// and leave the demo waiting for its first word).
+fn check_the_world(robot: &Robot, args: &DemoArgs) -> Result<()> {
+    let scene = args
+        .scene
+        .parse::<sim::SceneKind>()
+        .with_context(|| format!("--scene {}", args.scene))?;
+    let object = object_for_trial(args, 0);
+    let spec = object
+        .parse::<sim::ObjectSpec>()
+        .with_context(|| format!("--object {object}"))?;
+    sim::world::World::build(
+        robot,
+        &sim::world::WorldOptions::new(scene, spec, args.seed),
+    )
+    .with_context(|| format!("building the {} scene with {object}", args.scene))?;
+    Ok(())
+}
 
 /// Fails when a process of the stack has exited, naming it.
 fn check_processes(sup: &mut Supervisor) -> Result<()> {

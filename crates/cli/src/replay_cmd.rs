@@ -21,6 +21,7 @@ use lcm::log::{LogItem, LogReader};
 use lcm::Message;
 use lcmtypes::stair::{
     camera_model_t, grasp_candidates_t, grasp_hypotheses_t, image_t, locate_request_t,
+    pick_request_t,
 };
 
 #[derive(clap::Args)]
@@ -379,7 +380,9 @@ type Redetected = Result<grasp_candidates_t, String>;
 /// Second pass: every image a candidates message names, through the
 /// detector node's function, with the node's stereo depth: each camera's
 /// latest depth image in log order (the sim sends it just before its
-/// colour image, with the same utime). If several colour images share a
+/// colour image, with the same utime), and the node's request id: that of
+/// the latest `pick_request_t` on the node's request channel before the
+/// image in log order (0 before any). If several colour images share a
 /// camera and utime, the first the detector accepts counts.
 fn redetect(
     path: &Path,
@@ -393,11 +396,24 @@ fn redetect(
     let mut out: HashMap<ImageKey, Redetected> = HashMap::new();
     let mut depths: HashMap<String, image_t> = HashMap::new();
     let mut damage = Vec::new();
+    let node = nodes::DetectorNodeConfig::default();
+    let mut request_id = 0;
     for item in open(path)? {
         let LogItem::Event(ev) = item.with_context(|| format!("reading log {}", path.display()))?
         else {
             continue;
         };
+        if node.pick_request_channel.as_deref() == Some(ev.channel.as_str()) {
+            if let Some(r) = decode_as::<pick_request_t>(
+                &ev.data,
+                "pick_request_t",
+                (&ev.channel, ev.offset),
+                &mut damage,
+            ) {
+                request_id = r.request_id;
+            }
+            continue;
+        }
         let Some(img) =
             decode_as::<image_t>(&ev.data, "image_t", (&ev.channel, ev.offset), &mut damage)
         else {
@@ -427,6 +443,11 @@ fn redetect(
             &img,
             depths.get(&img.camera),
         )
+        .map(|mut c| {
+            // As the node stamps what it publishes.
+            c.request_id = request_id;
+            c
+        })
         .map_err(|e| e.to_string());
         let first = out.insert(key, r).is_none();
         if first && out.len().is_multiple_of(25) {
