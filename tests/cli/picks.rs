@@ -24,29 +24,16 @@ const SEED: &str = "200";
 /// (object, why the pick of seed 200's rotation fails).
 const KNOWN_FAILURES: &[(&str, &str)] = &[
     (
-        "martini-glass",
-        "the arm knocks the glass on the way to the first grasp (it is not in the planner's world), and the grasp of the moved glass closes on nothing",
-    ),
-    (
         "book",
         "lying flat: wider than the 7.5 cm hand across the cover, and a finger cannot pass under it to close across the thickness (footnote 2)",
     ),
     (
-        "pencil",
-        "grasped 3.3 cm from its middle with the plates 28 degrees off square: lifted, it slips out while held, and so does the second grasp",
+        "keys",
+        "a flat bunch 2-3 mm thick: the plates close on its top edge at most, and it slips out while held",
     ),
-    (
-        "duct-tape",
-        "the hand comes down on the roll 12 cm above the grasp point, and the recentred grasps close on nothing",
-    ),
-    ("keys", "a flat bunch 2-3 mm thick: the closing plates pass over it"),
     (
         "jug",
-        "tall: the grasp point is 7 cm off the handle and the hand, coming down from above, meets the jug's body",
-    ),
-    (
-        "wine-glass",
-        "the first grasp closes on nothing, the second comes down on the glass 4 cm above its point and the recentred grasps close on nothing",
+        "tall: the grasp point is 10 cm off the handle, and the arm meets the jug's body on the way to the pre-grasp (the jug is not in the planner's world)",
     ),
     ("plate", "lying flat, its only part narrower than the hand is the rim, which the palm cannot clear"),
     ("spoon", "flat on the table, 2-3 mm thick: the closing plates pass over it"),

@@ -5,7 +5,7 @@
 //! - a whole pick: the real `stair node executive` and `stair node planner`,
 //!   the C++ driver, and in the test a wrist camera (synthetic images with the
 //!   camera model of the arm's reported pose) and a locator that answers with
-//!   one grasp point on the table. The arm must reach both viewpoints, run the
+//!   one grasp point on the table. The arm must reach every viewpoint, run the
 //!   planner's transit, approach and lift without a fault, close the hand, and,
 //!   since there is no object, the pick must fail as "not caught" naming the
 //!   finger opening; one camera image in ten is lost on the way, and the
@@ -734,8 +734,9 @@ fn pick_with_the_cpp_driver(driver: &Path) {
     let mut camera = Camera::start(&bus, Some(10));
     // The viewpoints the executive computes for itself (same code, same
     // configuration, deterministic IK).
-    let viewpoints = wrist_viewpoints(&robot, &ExecutiveConfig::default(), "wrist").unwrap();
-    assert_eq!(viewpoints.len(), 2);
+    let cfg = ExecutiveConfig::default();
+    let viewpoints = wrist_viewpoints(&robot, &cfg, "wrist").unwrap();
+    assert_eq!(viewpoints.len(), cfg.views);
     bus.wait_log(
         &mut stack,
         "executive",
@@ -805,7 +806,7 @@ fn pick_with_the_cpp_driver(driver: &Path) {
         panic!("the C++ driver faulted: {}", s.fault_message);
     }
 
-    // Both viewpoints reached, in order: a DONE status at each.
+    // Every viewpoint reached, in order: a DONE status at each.
     let done_at = |q: &[f64], after: usize| -> Option<usize> {
         bus.statuses()
             .find(|(i, s)| {
@@ -815,10 +816,13 @@ fn pick_with_the_cpp_driver(driver: &Path) {
             })
             .map(|(i, _)| i)
     };
-    let at0 = done_at(&viewpoints[0], 0).expect("the arm never reported viewpoint 0");
-    let at1 = done_at(&viewpoints[1], at0).expect("the arm never reported viewpoint 1 after 0");
+    let mut at = 0;
+    for (k, q) in viewpoints.iter().enumerate() {
+        at = done_at(q, at)
+            .unwrap_or_else(|| panic!("the arm never reported viewpoint {k} after the one before"));
+    }
 
-    // The locator was asked about two images, taken by the wrist camera at
+    // The locator was asked about one image per viewpoint, taken by the wrist camera at
     // those viewpoints after the arm had arrived there.
     let locates: Vec<&locate_request_t> = bus
         .events
@@ -831,7 +835,7 @@ fn pick_with_the_cpp_driver(driver: &Path) {
     assert_eq!(locates.len(), 1, "one locate request: {locates:?}");
     let loc = locates[0];
     assert_eq!(loc.request_id, request_id);
-    assert_eq!(loc.cameras, ["wrist", "wrist"]);
+    assert_eq!(loc.cameras, vec!["wrist"; viewpoints.len()]);
     let shots = camera.shots.lock().unwrap().clone();
     let dropped = *camera.dropped.lock().unwrap();
     assert!(
@@ -869,7 +873,7 @@ fn pick_with_the_cpp_driver(driver: &Path) {
         "planner: {}",
         plan.message
     );
-    let mut after = at1;
+    let mut after = at;
     let mut ends = Vec::new();
     for (what, part) in [
         ("transit", &plan.transit),

@@ -74,7 +74,8 @@ pub struct ExecutiveConfig {
     /// Point the wrist camera looks at from each viewpoint, base frame.
     pub look_at: Point3<f64>,
     /// How many wrist-camera views to take (at least two: the locator
-    /// triangulates, Sec. 3.4); see [`wrist_viewpoints`].
+    /// triangulates, Sec. 3.4; "two or more locations", Sec. 6.2); see
+    /// [`wrist_viewpoints`] and [`DEFAULT_WRIST_VIEWS`].
     pub views: usize,
     /// Distance from the tool to `look_at` at a viewpoint, metres.
     pub view_distance: f64,
@@ -128,6 +129,15 @@ pub enum GraspChoice {
     MostAccessible { scene: String },
 }
 
+/// Wrist-camera views per look. Why three: the Katana's two views furthest
+/// apart are only 26.8 degrees apart, so two rays cross at a narrow angle
+/// and a detection a patch off moves the point centimetres along them; a
+/// third view pins it. Over the 88 picks of `stair demo --trials 44 --hold
+/// 5 --seed 200` and `--seed 300`, three views picked 31 + 27 objects
+/// against two's 26 + 24, with the mean grasp point error 2.9 against
+/// 3.6 cm (Table 1's measure), for 0.6 to 1.7 s more per look.
+pub const DEFAULT_WRIST_VIEWS: usize = 3;
+
 impl Default for ExecutiveConfig {
     fn default() -> Self {
         Self {
@@ -135,7 +145,7 @@ impl Default for ExecutiveConfig {
             channels: StackChannels::default(),
             camera: None,
             look_at: Point3::new(0.39, 0.0, 0.03),
-            views: 2,
+            views: DEFAULT_WRIST_VIEWS,
             // With the wrist camera converging 0.35 m ahead of the tool,
             // the camera is about 0.46 m from the work point: far enough
             // for a 0.3 m object to fit the frame, as in the training
@@ -2431,7 +2441,7 @@ mod tests {
         let robot = Robot::load("stair1").unwrap();
         let cfg = ExecutiveConfig::default();
         let views = wrist_viewpoints(&robot, &cfg, "wrist").unwrap();
-        assert_eq!(views.len(), 2);
+        assert_eq!(views.len(), DEFAULT_WRIST_VIEWS);
         let mut centres = Vec::new();
         for q in &views {
             robot.check_limits(q).unwrap();
@@ -2463,7 +2473,7 @@ mod tests {
             ..ExecutiveConfig::default()
         };
         let views = wrist_viewpoints(&robot, &near, "wrist").unwrap();
-        assert_eq!(views.len(), 2);
+        assert_eq!(views.len(), DEFAULT_WRIST_VIEWS);
         for q in &views {
             let cam = robot.camera("wrist", q).unwrap();
             assert!(cam.project(&near.look_at).is_some_and(|p| cam.contains(&p)));
@@ -2476,7 +2486,10 @@ mod tests {
         let seen_from = |cfg: &ExecutiveConfig, q: &[f64]| {
             robot.camera("wrist", q).unwrap().centre() - cfg.look_at
         };
-        let two = ExecutiveConfig::default();
+        let two = ExecutiveConfig {
+            views: 2,
+            ..ExecutiveConfig::default()
+        };
         let pair = wrist_viewpoints(&robot, &two, "wrist").unwrap();
         for n in [3, 4] {
             let cfg = ExecutiveConfig {
