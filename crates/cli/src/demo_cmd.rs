@@ -430,17 +430,29 @@ impl Stages {
 }
 
 /// Watches the stack's request and reply channels to time a pick's stages.
+/// Each message is timed by when liblcm received it (`recv_utime`), not by
+/// when the demo's loop next looks: that loop waits up to 200 ms for the
+/// pick result, and a locate or a plan shorter than that used to read as
+/// 0.0 s with its time counted in the stage before.
 struct StageWatch {
     locate: lcm::Subscription<locate_request_t>,
     hypotheses: lcm::Subscription<grasp_hypotheses_t>,
     plan_request: lcm::Subscription<plan_request_t>,
     plan_result: lcm::Subscription<plan_result_t>,
     start: Instant,
+    /// `start` on liblcm's clock (microseconds since the Unix epoch).
+    start_utime: i64,
     request_id: i64,
-    located_at: Option<Instant>,
-    hypotheses_at: Option<Instant>,
-    plan_sent: Option<Instant>,
+    located_at: Option<i64>,
+    hypotheses_at: Option<i64>,
+    plan_sent: Option<i64>,
     planning: f64,
+}
+
+fn wall_utime() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as i64)
 }
 
 impl StageWatch {
@@ -452,6 +464,7 @@ impl StageWatch {
             plan_request: lcm.subscribe(&quote(&channels.plan_request), 8)?,
             plan_result: lcm.subscribe(&quote(&channels.plan_result), 8)?,
             start: Instant::now(),
+            start_utime: wall_utime(),
             request_id: -1,
             located_at: None,
             hypotheses_at: None,
@@ -466,6 +479,7 @@ impl StageWatch {
         while self.plan_request.try_recv().is_some() {}
         while self.plan_result.try_recv().is_some() {}
         self.start = Instant::now();
+        self.start_utime = wall_utime();
         self.request_id = request_id;
         self.located_at = None;
         self.hypotheses_at = None;
@@ -478,34 +492,52 @@ impl StageWatch {
     fn poll(&mut self) {
         let id = self.request_id;
         while let Some(m) = self.locate.try_recv() {
-            if m.is_ok_and(|m| m.message.request_id == id) && self.located_at.is_none() {
-                self.located_at = Some(Instant::now());
+            if let Ok(m) = m {
+                if m.message.request_id == id && self.located_at.is_none() {
+                    self.located_at = Some(m.recv_utime);
+                }
             }
         }
         while let Some(m) = self.hypotheses.try_recv() {
-            if m.is_ok_and(|m| m.message.request_id == id) && self.hypotheses_at.is_none() {
-                self.hypotheses_at = Some(Instant::now());
+            if let Ok(m) = m {
+                if m.message.request_id == id && self.hypotheses_at.is_none() {
+                    self.hypotheses_at = Some(m.recv_utime);
+                }
             }
         }
+        // Requests and results in arrival order: a retry's request may
+        // arrive in the same poll as the previous result.
+        let mut events: Vec<(i64, bool)> = Vec::new();
         while let Some(m) = self.plan_request.try_recv() {
-            if m.is_ok_and(|m| m.message.request_id == id) {
-                self.plan_sent = Some(Instant::now());
+            if let Ok(m) = m {
+                if m.message.request_id == id {
+                    events.push((m.recv_utime, true));
+                }
             }
         }
         while let Some(m) = self.plan_result.try_recv() {
-            if m.is_ok_and(|m| m.message.request_id == id) {
-                if let Some(sent) = self.plan_sent.take() {
-                    self.planning += sent.elapsed().as_secs_f64();
+            if let Ok(m) = m {
+                if m.message.request_id == id {
+                    events.push((m.recv_utime, false));
                 }
+            }
+        }
+        events.sort_by_key(|&(t, is_request)| (t, !is_request));
+        for (t, is_request) in events {
+            if is_request {
+                self.plan_sent = Some(t);
+            } else if let Some(sent) = self.plan_sent.take() {
+                self.planning += seconds_between(sent, t);
             }
         }
     }
 
     fn stages(&self, total: f64) -> Stages {
-        let since = |a: Instant, b: Instant| b.saturating_duration_since(a).as_secs_f64();
-        let views = self.located_at.map(|t| since(self.start, t));
+        let views = self
+            .located_at
+            .map(|t| seconds_between(self.start_utime, t));
         let locate = match (self.located_at, self.hypotheses_at) {
-            (Some(a), Some(b)) => Some(since(a, b)),
+            (Some(a), Some(b)) => Some(seconds_between(a, b)),
             _ => None,
         };
         let plan = (self.planning > 0.0).then_some(self.planning);
@@ -518,6 +550,11 @@ impl StageWatch {
             execute,
         }
     }
+}
+
+/// Seconds from `a` to `b` (microsecond stamps), never negative.
+fn seconds_between(a: i64, b: i64) -> f64 {
+    (b.saturating_sub(a)).max(0) as f64 * 1e-6
 }
 
 /// The outcome as report.json names it: one identifier per
@@ -1418,6 +1455,67 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
 mod tests {
     use super::*;
     use lcmtypes::stair::{object_state_t, pose_t};
+
+    /// Stages shorter than the demo loop's 200 ms wait are timed by when
+    /// their messages arrived, not by when the loop next looked (a locate
+    /// and a plan handled in one look used to read 0.0 s), and another
+    /// request's messages do not count.
+    #[test]
+    fn stages_are_timed_by_arrival_not_by_the_next_look() {
+        let lcm = Lcm::new("memq://").unwrap();
+        let channels = StackChannels::default();
+        let mut watch = StageWatch::new(&lcm, &channels).unwrap();
+        watch.begin(7);
+        let pause = |ms| std::thread::sleep(Duration::from_millis(ms));
+        let locate = |id| locate_request_t {
+            request_id: id,
+            ..Default::default()
+        };
+        let plan_request = |id| plan_request_t {
+            request_id: id,
+            ..Default::default()
+        };
+        let plan_result = |id| plan_result_t {
+            request_id: id,
+            ..Default::default()
+        };
+        pause(30);
+        lcm.publish(&channels.locate_request, &locate(7)).unwrap();
+        pause(60);
+        lcm.publish(
+            &channels.hypotheses,
+            &grasp_hypotheses_t {
+                request_id: 7,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        lcm.publish(&channels.plan_request, &plan_request(6))
+            .unwrap();
+        lcm.publish(&channels.plan_request, &plan_request(7))
+            .unwrap();
+        pause(40);
+        lcm.publish(&channels.plan_result, &plan_result(7)).unwrap();
+        lcm.publish(&channels.plan_request, &plan_request(7))
+            .unwrap();
+        pause(20);
+        lcm.publish(&channels.plan_result, &plan_result(6)).unwrap();
+        lcm.publish(&channels.plan_result, &plan_result(7)).unwrap();
+        // Everything is dispatched and looked at at once, as in one pass of
+        // the demo's loop.
+        while lcm.handle_timeout(Duration::from_millis(1)).unwrap() {}
+        watch.poll();
+        let st = watch.stages(1.0);
+        let views = st.views.unwrap();
+        let locate = st.locate.unwrap();
+        let plan = st.plan.unwrap();
+        assert!((0.03..0.5).contains(&views), "views {views}");
+        assert!((0.06..0.5).contains(&locate), "locate {locate}");
+        // Two plans of this request, 40 ms and 20 ms.
+        assert!((0.06..0.5).contains(&plan), "plan {plan}");
+        let execute = st.execute.unwrap();
+        assert!((execute - (1.0 - views - locate - plan)).abs() < 1e-9);
+    }
 
     #[test]
     fn every_outcome_has_its_own_identifier_in_the_report() {
