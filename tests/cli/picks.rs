@@ -24,12 +24,12 @@ const SEED: &str = "200";
 /// (object, why the pick of seed 200's rotation fails).
 const KNOWN_FAILURES: &[(&str, &str)] = &[
     (
-        "book",
-        "lying flat: wider than the 7.5 cm hand across the cover, and a finger cannot pass under it to close across the thickness (footnote 2)",
+        "martini-glass",
+        "the grasp point is at its foot, under the bowl: the downward hand meets the bowl on the way to the pre-grasp, and the second look's grasp comes down on it",
     ),
     (
-        "keys",
-        "a flat bunch 2-3 mm thick: the plates close on its top edge at most, and it slips out while held",
+        "book",
+        "lying flat: wider than the 7.5 cm hand across the cover, and a finger cannot pass under it to close across the thickness (footnote 2)",
     ),
     (
         "jug",
@@ -174,16 +174,10 @@ fn every_object_is_picked_up_except_where_the_list_says_why_not() {
 }
 
 /// (object, why STAIR 2's pick of seed 200's rotation fails).
-const STAIR2_KNOWN_FAILURES: &[(&str, &str)] = &[
-    (
-        "book",
-        "lying flat: no finger of the three-finger hand can pass under it (footnote 2)",
-    ),
-    (
-        "pencil",
-        "lying down, 7 mm high: the fingers, kept 3 mm above the table, close over it without catching it, twice",
-    ),
-];
+const STAIR2_KNOWN_FAILURES: &[(&str, &str)] = &[(
+    "book",
+    "lying flat: no finger of the three-finger hand can pass under it (footnote 2)",
+)];
 
 /// STAIR 2: the WAM's three-finger hand and the fixed stereo camera (no
 /// views to move to, depth where stereo has it: Eq. 8), picking the first

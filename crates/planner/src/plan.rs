@@ -261,8 +261,8 @@ const ROADMAP_GROWTH_LIMIT: Duration = Duration::from_secs(60);
 
 /// Gap left between the lowest fingertip and the table top (beyond the
 /// collision world's margin around the fingers) when a grasp is raised off
-/// it, metres.
-pub const TABLE_CLEARANCE: f64 = 0.002;
+/// it, metres (the guarded approach stops if they touch it after all).
+pub const TABLE_CLEARANCE: f64 = 0.0005;
 
 /// `pose` moved straight up, if need be, until its lowest fingertip is
 /// `clearance` above the table top. The fingertips reach half a finger

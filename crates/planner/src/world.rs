@@ -107,8 +107,11 @@ impl PartShape {
     }
 }
 
-/// Largest margin kept around the fingers, metres.
-pub const FINGER_MARGIN: f64 = 0.001;
+/// Largest margin kept around the fingers, metres. With [`crate::TABLE_CLEARANCE`]
+/// the fingertips come to 1 mm of the table: within the Katana's +-1 mm and
+/// the give of its foam pads (Sec. 3.1), and low enough to close on a flat
+/// bunch of keys' 2 mm edges, which fingertips 3 mm up passed over.
+pub const FINGER_MARGIN: f64 = 0.0005;
 
 /// Obstacles, the target, and the safety margin kept around the robot.
 #[derive(Debug, Clone, Default)]
