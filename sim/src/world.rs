@@ -205,6 +205,11 @@ impl Physics {
             // Recycling keeps contact points while a pair moves less than
             // a few length units: stale contacts on a moving grasp.
             contact_recycling: false,
+            // Clustering merges a compound's per-piece manifolds into at
+            // most four points per plane; a fork's 18 pieces then rested
+            // 1.2 mm deep in the table (keys' 26, 0.5 mm), below fingertips
+            // set 1 mm above it. Unclustered, both rest within 0.01 mm.
+            contact_clustering: false,
             // Contacts are springs scaled by the bodies' masses; at the
             // default 30 Hz a 20 N squeeze sinks light fingers centimetres
             // into an object. Stiffer, still stable at the solver's substeps.

@@ -19,7 +19,6 @@ const KNOWN_FAILURES: &[(&str, &str, &str)] = &[
     ("stair2", "plate", "lying flat, the rim grasp needs the hand below the table edge the WAM cannot reach"),
     ("stair2", "bowl", "rim grasp from above: the three-finger pair lands on the curved rim and squeezes it out (Sec. 6.3)"),
     ("stair1", "fork", "flat on the table, 2.5 mm thick: the closing plates pass over it"),
-    ("stair2", "fork", "flat on the table, 2.5 mm thick: the closing fingers pass over it"),
     ("stair1", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     ("stair2", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     ("stair1", "spoon", "flat on the table, 2-3 mm thick: the closing plates pass over it (Sec. 6.3: spoons)"),

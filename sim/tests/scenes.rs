@@ -233,6 +233,29 @@ fn snapshots_and_a_gif_of_the_scene() {
 /// neighbouring corners of a 64-cornered foot for the contact, and without
 /// the collision shape's contact pads a martini glass tipped over on its
 /// own within 4 s.
+/// Thin objects of many convex pieces lie on the table, not in it: the
+/// planner brings the fingertips to 1 mm above the table to close under a
+/// fork's 2.5 mm handle, so an object sunk a millimetre is closed over.
+#[test]
+fn thin_many_piece_objects_rest_on_the_table_not_in_it() {
+    let top = Robot::load("stair1").unwrap().config().table.top_z;
+    for (class, seed) in [
+        (ObjectClass::Fork, 221),
+        (ObjectClass::Keys, 207),
+        (ObjectClass::Spoon, 220),
+        (ObjectClass::Plate, 219),
+    ] {
+        let mut s = build("stair1", SceneKind::Table, ObjectSpec::Class(class), seed);
+        s.run_for(1.0);
+        let depth = top - lowest_z(&s, 0);
+        assert!(
+            depth.abs() < 0.0003,
+            "{class} seed {seed}: lowest point {:.2} mm below the table top, expected within 0.3 mm of it",
+            depth * 1e3
+        );
+    }
+}
+
 #[test]
 fn upright_stemware_stays_upright() {
     let tilt = |s: &Sim| {

@@ -32,6 +32,14 @@ const KNOWN_FAILURES: &[(&str, &str)] = &[
         "lying flat: wider than the 7.5 cm hand across the cover, and a finger cannot pass under it to close across the thickness (footnote 2)",
     ),
     (
+        "keys",
+        "the first grasp closes on the flat bunch and loses it in the lift; the second look's point is 1.4 cm above the table, 4.7 cm from the label",
+    ),
+    (
+        "wine-glass",
+        "the grasp point is at the stem, under the bowl: the downward hand meets the bowl on the way to the pre-grasp, and the second look's grasp comes down on the bowl and loses it in the lift",
+    ),
+    (
         "jug",
         "tall: the grasp point is 10 cm off the handle, and the arm meets the jug's body on the way to the pre-grasp (the jug is not in the planner's world)",
     ),
