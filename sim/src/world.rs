@@ -210,6 +210,13 @@ impl Physics {
             // 1.2 mm deep in the table (keys' 26, 0.5 mm), below fingertips
             // set 1 mm above it. Unclustered, both rest within 0.01 mm.
             contact_clustering: false,
+            // One Gauss-Seidel sweep per iteration leaves the friction of a
+            // squeezed object under-converged: scripted picks of every
+            // class on seeds 1-3 slid 11 mm in the hand over a 10 s hold
+            // (an eraser 7.6 mm); two sweeps, 2.6 mm (the eraser 0.0), and
+            // 50 of 60 held instead of 46. Sixteen iterations of one sweep
+            // slid 4.5 mm at the same cost.
+            num_internal_pgs_iterations: 2,
             // Contacts are springs scaled by the bodies' masses; at the
             // default 30 Hz a 20 N squeeze sinks light fingers centimetres
             // into an object. Stiffer, still stable at the solver's substeps.

@@ -32,8 +32,8 @@ const KNOWN_FAILURES: &[(&str, &str)] = &[
         "lying flat: wider than the 7.5 cm hand across the cover, and a finger cannot pass under it to close across the thickness (footnote 2)",
     ),
     (
-        "keys",
-        "the first grasp closes on the flat bunch and loses it in the lift; the second look's point is 1.4 cm above the table, 4.7 cm from the label",
+        "power-horn",
+        "the first grasp comes down on the horn 2.6 cm above the grasp point; of the moved grasps one lifts it and loses it, and the second look's point is on the table beside it",
     ),
     (
         "wine-glass",
