@@ -215,7 +215,7 @@ impl Physics {
             // class on seeds 1-3 slid 11 mm in the hand over a 10 s hold
             // (an eraser 7.6 mm); two sweeps, 2.6 mm (the eraser 0.0), and
             // 50 of 60 held instead of 46. Sixteen iterations of one sweep
-            // slid 4.5 mm at the same cost.
+            // slid 4.5 mm.
             num_internal_pgs_iterations: 2,
             // Contacts are springs scaled by the bodies' masses; at the
             // default 30 Hz a 20 N squeeze sinks light fingers centimetres

@@ -229,10 +229,6 @@ fn snapshots_and_a_gif_of_the_scene() {
     assert_eq!(&bytes[..6], b"GIF89a");
 }
 
-/// Tall glasses stand on their round feet. parry takes only four
-/// neighbouring corners of a 64-cornered foot for the contact, and without
-/// the collision shape's contact pads a martini glass tipped over on its
-/// own within 4 s.
 /// Thin objects of many convex pieces lie on the table, not in it: the
 /// planner brings the fingertips to 1 mm above the table to close under a
 /// fork's 2.5 mm handle, so an object sunk a millimetre is closed over.
@@ -256,6 +252,10 @@ fn thin_many_piece_objects_rest_on_the_table_not_in_it() {
     }
 }
 
+/// Tall glasses stand on their round feet. parry takes only four
+/// neighbouring corners of a 64-cornered foot for the contact, and without
+/// the collision shape's contact pads a martini glass tipped over on its
+/// own within 4 s.
 #[test]
 fn upright_stemware_stays_upright() {
     let tilt = |s: &Sim| {
