@@ -25,7 +25,7 @@ const SEED: &str = "200";
 const KNOWN_FAILURES: &[(&str, &str)] = &[
     (
         "martini-glass",
-        "the grasp point is at its foot, under the bowl: the downward hand meets the bowl on the way to the pre-grasp, and the second look's grasp comes down on it",
+        "the grasp point is at its foot, under the bowl: the downward hand meets the bowl on the way to the pre-grasp; tilted 30 or 60 degrees a finger would be in the table that low, and the Katana cannot reach it from the side this near its base",
     ),
     (
         "book",
@@ -36,12 +36,8 @@ const KNOWN_FAILURES: &[(&str, &str)] = &[
         "the first grasp comes down on the horn 2.6 cm above the grasp point; of the moved grasps one lifts it and loses it, and the second look's point is on the table beside it",
     ),
     (
-        "wine-glass",
-        "the grasp point is at the stem, under the bowl: the downward hand meets the bowl on the way to the pre-grasp, and the second look's grasp comes down on the bowl and loses it in the lift",
-    ),
-    (
         "jug",
-        "tall: the grasp point is 10 cm off the handle, and the arm meets the jug's body on the way to the pre-grasp (the jug is not in the planner's world)",
+        "tall: the grasp point is 10 cm off the handle, and the arm meets the jug's body on the way to the pre-grasp, from above and tilted 30 degrees alike (the jug is not in the planner's world)",
     ),
     ("plate", "lying flat, its only part narrower than the hand is the rim, which the palm cannot clear"),
     ("spoon", "flat on the table, 2-3 mm thick: the closing plates pass over it"),

@@ -9,7 +9,7 @@
 //! IK with KDL's LMA solver lives in `ompl_bridge`; this one serves both arms
 //! without C++ and is what the simulator's scripted grasps use.
 
-use nalgebra::{Matrix6, Point3, Unit, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Point3, Rotation3, Unit, UnitQuaternion, Vector3, Vector6};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use thiserror::Error;
@@ -121,7 +121,7 @@ fn residual(robot: &Robot, target: &GraspTarget, q: &[f64]) -> Result<Residual, 
             // made perpendicular to it.
             let want_perp = want - target.approach.into_inner() * want.dot(&target.approach);
             let closing = angle_between(&have, &want_perp);
-            let target_rot = frame_from(&target.approach, &want_perp, &closing_axis);
+            let target_rot = tool_rotation(&target.approach, &want_perp, &closing_axis);
             let err = (target_rot * tool.rotation.inverse()).scaled_axis();
             (err, closing)
         }
@@ -137,24 +137,33 @@ fn residual(robot: &Robot, target: &GraspTarget, q: &[f64]) -> Result<Residual, 
     })
 }
 
-/// The rotation whose z axis is `approach` and which maps the tool's
-/// `closing_axis` (in the tool frame, perpendicular to z) onto `closing`.
-fn frame_from(
+/// The tool rotation whose z axis is `approach` and which maps the tool's
+/// `closing_axis` (in the tool frame, perpendicular to z) onto `closing`
+/// made perpendicular to the approach (any direction across it if
+/// `closing` runs along it). Built from the two orthonormal frames
+/// directly: nalgebra's iterative `from_matrix` starts at the identity and
+/// stays there for a half turn, which is what every downward hand is (with
+/// the fingers closing along the tool's own closing axis it returned a hand
+/// pointing up).
+pub fn tool_rotation(
     approach: &Unit<Vector3<f64>>,
     closing: &Vector3<f64>,
     closing_axis: &Vector3<f64>,
 ) -> UnitQuaternion<f64> {
-    let z = approach.into_inner();
-    let c = closing
-        .try_normalize(1e-12)
-        .unwrap_or_else(|| z.cross(&Vector3::x()).normalize());
-    // World frame columns for tool x, y, z: the tool's closing axis goes to c.
-    let tool_c = closing_axis.normalize();
-    let tool_other = Vector3::z().cross(&tool_c);
-    let world_other = z.cross(&c);
-    let world = nalgebra::Matrix3::from_columns(&[c, world_other, z]);
-    let tool = nalgebra::Matrix3::from_columns(&[tool_c, tool_other, Vector3::z()]);
-    UnitQuaternion::from_matrix(&(world * tool.transpose()))
+    let world = frame_with(approach, closing);
+    let tool = frame_with(&Vector3::z_axis(), closing_axis);
+    UnitQuaternion::from_rotation_matrix(&(world * tool.inverse()))
+}
+
+/// The right-handed frame with columns (c, z x c, z): z the given axis, c
+/// `towards` made perpendicular to it.
+fn frame_with(z: &Unit<Vector3<f64>>, towards: &Vector3<f64>) -> Rotation3<f64> {
+    let z = z.into_inner();
+    let c = (towards - z * towards.dot(&z))
+        .try_normalize(1e-9)
+        .or_else(|| z.cross(&Vector3::x()).try_normalize(1e-9))
+        .unwrap_or_else(|| z.cross(&Vector3::y()).normalize());
+    Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[c, z.cross(&c), z]))
 }
 
 impl Robot {

@@ -15,7 +15,7 @@ pub use config::{
     CameraConfig, CameraParent, DhRow, GripperConfig, GripperKind, JointConfig, LinkConfig,
     RobotConfig,
 };
-pub use ik::{GraspTarget, IkError, IkOptions, IkSolution};
+pub use ik::{tool_rotation, GraspTarget, IkError, IkOptions, IkSolution};
 
 #[derive(Debug, Error)]
 pub enum ConfigError {

@@ -141,3 +141,53 @@ fn katana_reaches_a_top_down_grasp_on_the_table() {
         .unwrap();
     assert!(sol.closing_error < 1e-3, "{sol:?}");
 }
+
+#[test]
+fn the_tool_rotation_points_the_hand_along_the_approach_for_every_closing() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let tool_closing = Vector3::y();
+    let check = |approach: Unit<Vector3<f64>>, closing: Vector3<f64>| {
+        let q = kinematics::tool_rotation(&approach, &closing, &tool_closing);
+        let z = q * Vector3::z();
+        assert!(
+            (z - approach.into_inner()).norm() < 1e-12,
+            "{approach:?} {closing:?}: {z:?}"
+        );
+        let c = q * tool_closing;
+        let across = closing - approach.into_inner() * closing.dot(&approach);
+        if across.norm() > 1e-6 {
+            assert!(
+                (c - across.normalize()).norm() < 1e-12,
+                "{approach:?} {closing:?}: {c:?}"
+            );
+        }
+        assert!(c.dot(&approach).abs() < 1e-12);
+    };
+    // Downward hands are half turns: with the fingers closing along the
+    // tool's own axis (a wrist angle of 90 degrees), the iterative matrix
+    // to quaternion conversion stayed at the identity (a hand pointing up).
+    for azimuth in [
+        0.0,
+        0.3,
+        std::f64::consts::FRAC_PI_2,
+        2.0,
+        std::f64::consts::PI,
+    ] {
+        let (s, c) = f64::sin_cos(azimuth);
+        check(-Vector3::z_axis(), Vector3::new(c, s, 0.0));
+        check(Vector3::z_axis(), Vector3::new(c, s, 0.0));
+    }
+    // Along its approach, a closing gives any direction across it.
+    check(Vector3::x_axis(), Vector3::x());
+    check(-Vector3::z_axis(), Vector3::z());
+    for _ in 0..200 {
+        let mut v = || {
+            Vector3::new(
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+            )
+        };
+        check(Unit::new_normalize(v()), v());
+    }
+}

@@ -9,7 +9,10 @@
 //! trajectories; open the hand, run the transit and the approach, close the
 //! hand force-limited, lift, hold, and judge the hold from the finger
 //! opening. Every wait has a timeout whose message names the process that
-//! did not answer; on a failed grasp the next hypothesis may be tried.
+//! did not answer; on a failed grasp the next hypothesis may be tried,
+//! after a finger came down on the object the same one moved
+//! ([`recentred_grasps`]), and after the arm met the object on its way the
+//! same one by another approach ([`rerouted_grasps`]).
 //!
 //! With [`ExecutiveConfig::lockstep`] it also drives a lockstep simulator's
 //! clock (`sim_clock_t`): it releases the newest status it has received
@@ -28,7 +31,7 @@ use lcmtypes::stair::{
     joint_trajectory_t, locate_request_t, pick_request_t, pick_result_t, plan_request_t,
     plan_result_t, sim_clock_t,
 };
-use nalgebra::{Point3, Unit, Vector3};
+use nalgebra::{Point3, Quaternion, Unit, UnitQuaternion, Vector3};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ExecutiveError {
@@ -189,6 +192,9 @@ pub struct StepFailure {
     /// The hand closed on nothing after its approach stopped short on
     /// contact: a finger came down on the object.
     pub landing: Option<Landing>,
+    /// The arm met something on its way to the pre-grasp: the same point
+    /// may still be reached by another approach ([`rerouted_grasps`]).
+    pub met_on_the_way: bool,
 }
 
 fn fail(outcome: i8, message: impl Into<String>) -> StepFailure {
@@ -197,6 +203,7 @@ fn fail(outcome: i8, message: impl Into<String>) -> StepFailure {
         message: message.into(),
         retryable: outcome == pick_result_t::OUTCOME_SLIPPED,
         landing: None,
+        met_on_the_way: false,
     }
 }
 
@@ -251,9 +258,20 @@ pub fn recentred_grasps(
             ..attempted.clone()
         }
     };
+    // A grasp that named its hand orientation keeps its approach, the
+    // fingers turned about it.
+    let turned_orientation = match attempted.orientation {
+        o if o == [0.0; 4] => o,
+        [w, x, y, z] => {
+            let q = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
+                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
+            [q.w, q.i, q.j, q.k]
+        }
+    };
     let turned = grasp_hypothesis_t {
         wrist_angle: (attempted.wrist_angle + std::f64::consts::FRAC_PI_2)
             .rem_euclid(std::f64::consts::PI),
+        orientation: turned_orientation,
         ..attempted.clone()
     };
     [turned, moved(first), moved(-first)]
@@ -264,6 +282,54 @@ pub fn recentred_grasps(
 
 /// At most this many grasps follow a landing ([`recentred_grasps`]).
 pub const MAX_RECENTRE_TRIES: usize = 3;
+
+/// The grasps to try after the arm met something on its way to the
+/// pre-grasp of `attempted` (a planned grasp, whose orientation the planner
+/// filled in): the same point and wrist angle by each other approach, the
+/// most different from the blocked one first
+/// ([`planner::grasp::approach_alternatives`]), each naming its hand
+/// orientation so that the planner plans that one or none. The object is
+/// not in the planner's world, and a downward hand to a glass's stem
+/// passes through its bowl; from the side it may not. None if `attempted`
+/// names no orientation (then nothing says which way was blocked).
+pub fn rerouted_grasps(robot: &Robot, attempted: &grasp_hypothesis_t) -> Vec<grasp_hypothesis_t> {
+    let [w, x, y, z] = attempted.orientation;
+    let Some(q) = UnitQuaternion::try_new(Quaternion::new(w, x, y, z), 1e-9) else {
+        return Vec::new();
+    };
+    let blocked = Unit::new_normalize(q * Vector3::z());
+    let point = Point3::from(attempted.position);
+    planner::grasp::approach_alternatives(robot, &point, attempted.wrist_angle, &blocked)
+        .iter()
+        .map(|target| {
+            let q = planner::plan::target_rotation(robot, target);
+            grasp_hypothesis_t {
+                orientation: [q.w, q.i, q.j, q.k],
+                ..attempted.clone()
+            }
+        })
+        .collect()
+}
+
+/// What the grasps still to try of the same object before looking again
+/// follow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Followup {
+    /// A finger came down on the object: the grasp moved ([`recentred_grasps`]).
+    Landing,
+    /// The arm met the object on its way: other approaches ([`rerouted_grasps`]).
+    MetOnTheWay,
+}
+
+impl Followup {
+    /// The grasps that follow, for the logs.
+    fn grasps(self) -> &'static str {
+        match self {
+            Followup::Landing => "moved grasps",
+            Followup::MetOnTheWay => "other approaches",
+        }
+    }
+}
 
 fn timed_out(message: impl Into<String>) -> StepFailure {
     fail(pick_result_t::OUTCOME_TIMED_OUT, message)
@@ -771,6 +837,7 @@ impl<'a> Executive<'a> {
             if guard == Guard::FailOnContact {
                 return Err(StepFailure {
                     retryable: true,
+                    met_on_the_way: true,
                     ..fail(
                         pick_result_t::OUTCOME_PLANNING_FAILED,
                         format!(
@@ -1388,45 +1455,49 @@ impl<'a> Executive<'a> {
         let mut remaining = self.ordered(hypotheses)?;
         let mut last_failure: Option<StepFailure> = None;
         let mut tried: Vec<[f64; 3]> = Vec::new();
-        // Grasps of the last landing still to try (see `Landing`).
-        let mut recentred: Vec<grasp_hypothesis_t> = Vec::new();
+        // Grasps of the same object still to try before looking again, and
+        // what they follow (meaningless while there are none).
+        let mut followups: Vec<grasp_hypothesis_t> = Vec::new();
+        let mut following = Followup::Landing;
         let mut retries_left = self.cfg.retries;
         for attempt in 0.. {
-            let recentring = !recentred.is_empty();
-            if attempt > 0 && !recentring {
+            let followup = (!followups.is_empty()).then_some(following);
+            if attempt > 0 && followup.is_none() {
                 if retries_left == 0 {
                     break;
                 }
                 retries_left -= 1;
                 remaining = self.look_again(request.request_id, remaining, &tried)?;
             }
-            let candidates = if recentring {
-                recentred.clone()
+            let candidates = if followup.is_some() {
+                followups.clone()
             } else {
                 remaining.clone()
             };
             if candidates.is_empty() {
                 break;
             }
-            let start = if recentring {
+            let start = if followup == Some(Followup::Landing) {
                 // Lifted clear above the object: straight over from here.
                 self.refresh_status(self.cfg.status_timeout)?.clone()
             } else if attempt == 0 && self.viewpoints.is_empty() {
                 status.clone()
             } else {
+                // Also from where the arm met the object: back the way it came.
                 self.go_home("returning home before planning")?
             };
             // The grasp tried, reported even if it cannot be planned.
             let attempted = std::mem::replace(grasp, candidates[0].clone());
             let plan = self.plan(request.request_id, &start, &candidates)?;
             if plan.outcome != plan_result_t::OUTCOME_PLANNED {
-                if recentring {
+                if let Some(f) = followup {
                     tracing::info!(
-                        "executive: the moved grasps cannot be planned ({}); going on",
+                        "executive: the {} cannot be planned ({}); going on",
+                        f.grasps(),
                         plan.message
                     );
                     *grasp = attempted;
-                    recentred.clear();
+                    followups.clear();
                     continue;
                 }
                 if last_failure.is_some() {
@@ -1438,8 +1509,8 @@ impl<'a> Executive<'a> {
             *grasp = plan.grasp.clone();
             tried.push(plan.grasp.position);
             // Rise only a little if a grasp of this object follows a landing.
-            let short_lift = if recentring {
-                recentred.len() > 1
+            let short_lift = if followup == Some(Followup::Landing) {
+                followups.len() > 1
             } else {
                 self.cfg.recentre_tries > 0
             };
@@ -1447,36 +1518,60 @@ impl<'a> Executive<'a> {
                 Ok(o) => return Ok(o),
                 Err(f) if f.retryable => {
                     let chosen = (plan.chosen.max(0) as usize).min(candidates.len() - 1);
-                    if recentring {
-                        recentred.drain(..=chosen);
-                    } else {
-                        remaining.drain(..=chosen.min(remaining.len() - 1));
-                        if let Some(landing) = &f.landing {
-                            recentred = recentred_grasps(
-                                &plan.grasp,
-                                landing,
-                                &remaining,
-                                self.cfg.recentre_tries,
-                            );
+                    let next = match followup {
+                        Some(Followup::Landing) => {
+                            followups.drain(..=chosen);
+                            "; the next moved grasp".to_string()
                         }
-                    }
-                    let next = if recentred.is_empty() {
+                        Some(Followup::MetOnTheWay) if f.met_on_the_way => {
+                            followups.drain(..=chosen);
+                            "; the next approach".to_string()
+                        }
+                        Some(Followup::MetOnTheWay) | None => {
+                            if followup.is_none() {
+                                remaining.drain(..=chosen.min(remaining.len() - 1));
+                            }
+                            // The grasp as the planner chose it, or as asked.
+                            let mut chosen_grasp = plan.grasp.clone();
+                            if followup.is_none() {
+                                chosen_grasp.orientation = [0.0; 4];
+                            }
+                            followups.clear();
+                            let mut next = String::new();
+                            if let Some(landing) = &f.landing {
+                                followups = recentred_grasps(
+                                    &chosen_grasp,
+                                    landing,
+                                    &remaining,
+                                    self.cfg.recentre_tries,
+                                );
+                                following = Followup::Landing;
+                                next = format!(
+                                    "; it came down on the object {:.1} cm above the grasp: \
+                                     grasping again with the fingers turned, then with the \
+                                     centre {:.1} cm towards either finger",
+                                    landing.short_by * 100.0,
+                                    landing.opening * 25.0
+                                );
+                            } else if f.met_on_the_way && followup.is_none() {
+                                followups = rerouted_grasps(&self.robot, &plan.grasp);
+                                following = Followup::MetOnTheWay;
+                                next = format!(
+                                    "; trying the same point by {} other approaches",
+                                    followups.len()
+                                );
+                            }
+                            next
+                        }
+                    };
+                    let next = if followups.is_empty() {
                         if retries_left > 0 {
                             "; looking again for the next hypothesis".to_string()
                         } else {
                             String::new()
                         }
                     } else {
-                        match (&f.landing, recentring) {
-                            (Some(l), false) => format!(
-                                "; it came down on the object {:.1} cm above the grasp: \
-                                 grasping again with the fingers turned, then with the centre \
-                                 {:.1} cm towards either finger",
-                                l.short_by * 100.0,
-                                l.opening * 25.0
-                            ),
-                            _ => "; the next moved grasp".to_string(),
-                        }
+                        next
                     };
                     tracing::info!("executive: attempt {attempt} failed ({}){next}", f.message);
                     last_failure = Some(f);
@@ -2102,6 +2197,52 @@ mod tests {
     }
 
     #[test]
+    fn after_the_arm_meets_the_object_on_its_way_the_same_point_is_tried_by_the_other_approaches() {
+        for name in ["stair1", "stair2"] {
+            let robot = Robot::load(name).unwrap();
+            let down = GraspTarget {
+                position: Point3::new(0.3, 0.05, 0.04),
+                approach: -Vector3::z_axis(),
+                closing: Some(Vector3::y_axis()),
+            };
+            let q = planner::plan::target_rotation(&robot, &down);
+            let attempted = grasp_hypothesis_t {
+                position: [0.3, 0.05, 0.04],
+                orientation: [q.w, q.i, q.j, q.k],
+                wrist_angle: std::f64::consts::FRAC_PI_2,
+                log_likelihood: -2.0,
+                num_views: 3,
+            };
+            let others = rerouted_grasps(&robot, &attempted);
+            // Outward, then 60 and 30 degrees from vertical: never down again.
+            let from_vertical: Vec<f64> = others
+                .iter()
+                .map(|h| {
+                    let [w, x, y, z] = h.orientation;
+                    let q = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
+                    (q * Vector3::z()).angle(&-Vector3::z()).to_degrees()
+                })
+                .collect();
+            assert_eq!(from_vertical.len(), 3, "{name}: {from_vertical:?}");
+            for (got, want) in from_vertical.iter().zip([90.0, 60.0, 30.0]) {
+                assert!((got - want).abs() < 1e-6, "{name}: {from_vertical:?}");
+            }
+            for h in &others {
+                assert_eq!(h.position, attempted.position);
+                assert_eq!(h.wrist_angle, attempted.wrist_angle);
+                assert_eq!(h.log_likelihood, attempted.log_likelihood);
+            }
+            // A grasp naming no orientation says nothing of which way was
+            // blocked.
+            let unnamed = grasp_hypothesis_t {
+                orientation: [0.0; 4],
+                ..attempted.clone()
+            };
+            assert!(rerouted_grasps(&robot, &unnamed).is_empty());
+        }
+    }
+
+    #[test]
     fn after_a_finger_lands_the_fingers_turn_then_the_centre_moves_to_each_finger() {
         use std::f64::consts::{FRAC_PI_2, PI};
         let attempted = grasp_hypothesis_t {
@@ -2146,6 +2287,26 @@ mod tests {
         // The count is a limit.
         assert_eq!(recentred_grasps(&attempted, &landing, &[], 1).len(), 1);
         assert!(recentred_grasps(&attempted, &landing, &[], 0).is_empty());
+        // Without a named orientation none is named; with one (a grasp
+        // by another approach), the turned grasp keeps that approach with
+        // the fingers turned a quarter about it, the moved ones keep it all.
+        assert!(all.iter().all(|h| h.orientation == [0.0; 4]));
+        let tilted = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 2.5);
+        let named = grasp_hypothesis_t {
+            orientation: [tilted.w, tilted.i, tilted.j, tilted.k],
+            ..attempted.clone()
+        };
+        let all = recentred_grasps(&named, &landing, &[], MAX_RECENTRE_TRIES);
+        let rotation = |h: &grasp_hypothesis_t| {
+            let [w, x, y, z] = h.orientation;
+            UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
+        };
+        let turned = rotation(&all[0]);
+        assert!((turned * Vector3::z()).angle(&(tilted * Vector3::z())) < 1e-12);
+        assert!(
+            ((turned * Vector3::x()).angle(&(tilted * Vector3::x())) - FRAC_PI_2).abs() < 1e-12
+        );
+        assert!(all[1..].iter().all(|h| h.orientation == named.orientation));
     }
 
     #[test]

@@ -7,7 +7,7 @@
 use kinematics::{Robot, RobotConfig};
 use lcm::Lcm;
 use lcmtypes::stair::{grasp_hypothesis_t, joint_trajectory_t, plan_request_t, plan_result_t};
-use nalgebra::Point3;
+use nalgebra::{Point3, Quaternion, UnitQuaternion};
 use planner::{PlanError, Planner, PlannerOptions};
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -180,6 +180,13 @@ fn check_request(req: &plan_request_t) -> Result<(Robot, Duration), String> {
                 h.position
             ));
         }
+        if given_orientation(h).is_err() {
+            return Err(format!(
+                "hypotheses[{i}].orientation is {:?}, expected a unit quaternion (w, x, y, z) or \
+                 all zeros (only the wrist angle known)",
+                h.orientation
+            ));
+        }
         if !h.wrist_angle.is_finite() {
             return Err(format!(
                 "hypotheses[{i}].wrist_angle is {}, expected a finite angle",
@@ -195,6 +202,27 @@ fn check_request(req: &plan_request_t) -> Result<(Robot, Duration), String> {
     }
     Ok((robot, Duration::from_secs_f64(req.time_limit)))
 }
+
+/// The hand orientation a hypothesis asks for: None when all zeros (only
+/// the wrist angle is known, and the planner chooses the approach), Err
+/// unless a unit quaternion (w, x, y, z).
+fn given_orientation(h: &grasp_hypothesis_t) -> Result<Option<UnitQuaternion<f64>>, ()> {
+    let [w, x, y, z] = h.orientation;
+    if h.orientation == [0.0; 4] {
+        return Ok(None);
+    }
+    let norm = (w * w + x * x + y * y + z * z).sqrt();
+    if !norm.is_finite() || (norm - 1.0).abs() > UNIT_QUATERNION_TOLERANCE {
+        return Err(());
+    }
+    Ok(Some(UnitQuaternion::from_quaternion(Quaternion::new(
+        w, x, y, z,
+    ))))
+}
+
+/// How far from 1 a given orientation's norm may be (rounding in the
+/// sender's arithmetic, not a different rotation).
+const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
 
 /// One request through the planner: the message the node publishes for it.
 pub fn plan_request(planners: &mut Planners, req: &plan_request_t) -> plan_result_t {
@@ -226,7 +254,12 @@ pub fn plan_request(planners: &mut Planners, req: &plan_request_t) -> plan_resul
             break;
         }
         let point = Point3::from(h.position);
-        match planner.plan_pick(&req.start_positions, &point, h.wrist_angle) {
+        // Checked in `check_request`.
+        let planned = match given_orientation(h).ok().flatten() {
+            Some(rotation) => planner.plan_pick_oriented(&req.start_positions, &point, &rotation),
+            None => planner.plan_pick(&req.start_positions, &point, h.wrist_angle),
+        };
+        match planned {
             Ok(plan) => {
                 let robot = planner.robot();
                 let q = planner::plan::target_rotation(robot, &plan.grasp.target);

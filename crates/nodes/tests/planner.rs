@@ -6,6 +6,7 @@
 use kinematics::Robot;
 use lcm::Lcm;
 use lcmtypes::stair::{grasp_hypothesis_t, plan_request_t, plan_result_t};
+use nalgebra::{Point3, Quaternion, Unit, UnitQuaternion, Vector3};
 use nodes::{plan_request, run_planner, PlannerNodeConfig, Planners};
 use planner::PlannerOptions;
 use std::sync::atomic::AtomicBool;
@@ -112,6 +113,68 @@ fn a_reachable_point_plans_and_the_first_plannable_hypothesis_wins() {
     assert!(p.roadmap_size("stair1") >= kept, "the roadmap is kept");
 }
 
+/// The approach of a tool orientation (tool z along it).
+fn approach_of(q: [f64; 4]) -> Vector3<f64> {
+    UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3])) * Vector3::z()
+}
+
+#[test]
+fn a_hypothesis_with_an_orientation_is_planned_with_the_hand_so_and_no_other_way() {
+    let mut p = planners();
+    let req = request(7, &[REACHABLE]);
+    let first = plan_request(&mut p, &req);
+    check_planned(&first, &req, 0);
+    let chosen = approach_of(first.grasp.orientation);
+    // Asked for each other way in, the planner plans that one.
+    let r = robot();
+    let others = planner::grasp::approach_alternatives(
+        &r,
+        &Point3::from(REACHABLE),
+        0.2,
+        &Unit::new_normalize(chosen),
+    );
+    assert_eq!(others.len(), 3);
+    let mut planned = 0;
+    for (k, target) in others.iter().enumerate() {
+        let q = planner::plan::target_rotation(&r, target);
+        let mut req = request(8 + k as i64, &[REACHABLE]);
+        req.hypotheses[0].orientation = [q.w, q.i, q.j, q.k];
+        let out = plan_request(&mut p, &req);
+        if out.outcome != plan_result_t::OUTCOME_PLANNED {
+            // A 5-dof arm cannot turn its hand every way at every point.
+            eprintln!("approach {:?}: {}", target.approach, out.message);
+            continue;
+        }
+        check_planned(&out, &req, 0);
+        let got = approach_of(out.grasp.orientation);
+        assert!(
+            got.angle(&target.approach) < 1e-6,
+            "asked for {:?}, planned {got:?}",
+            target.approach
+        );
+        planned += 1;
+    }
+    assert!(planned >= 1, "no other approach to {REACHABLE:?} planned");
+    // A way in the arm cannot take is refused, not replaced by another.
+    let up = planner::plan::target_rotation(
+        &r,
+        &kinematics::GraspTarget {
+            position: Point3::from(REACHABLE),
+            approach: Vector3::z_axis(),
+            closing: Some(Vector3::x_axis()),
+        },
+    );
+    let mut req = request(20, &[REACHABLE]);
+    req.hypotheses[0].orientation = [up.w, up.i, up.j, up.k];
+    let out = plan_request(&mut p, &req);
+    assert_ne!(
+        out.outcome,
+        plan_result_t::OUTCOME_PLANNED,
+        "from below the table"
+    );
+    assert!(out.message.contains("hypotheses[0]"), "{}", out.message);
+}
+
 #[test]
 fn out_of_reach_points_are_unreachable_with_the_reason_per_hypothesis() {
     let mut p = planners();
@@ -164,6 +227,14 @@ fn malformed_requests_are_bad_requests_naming_the_field() {
     bad(
         &|r| r.hypotheses[0].position[1] = f64::NAN,
         "hypotheses[0].position",
+    );
+    bad(
+        &|r| r.hypotheses[0].orientation = [0.5, 0.5, 0.5, 0.0],
+        "hypotheses[0].orientation",
+    );
+    bad(
+        &|r| r.hypotheses[0].orientation = [f64::NAN, 0.0, 0.0, 0.0],
+        "hypotheses[0].orientation",
     );
     bad(&|r| r.time_limit = 0.0, "time_limit");
     assert_eq!(p.roadmap_size("stair1"), 0, "nothing was planned");

@@ -18,7 +18,7 @@
 //! sideways one along the horizontal across its approach.
 
 use kinematics::{GraspTarget, Robot};
-use nalgebra::{Point3, Unit, Vector3};
+use nalgebra::{Point3, Unit, UnitQuaternion, Vector3};
 
 /// How the hand comes in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -85,15 +85,7 @@ pub fn candidate_poses(
     let out = outward_direction(point);
     let make = |kind: ApproachKind, approach: Unit<Vector3<f64>>| {
         let closing = closing_axis(&approach, wrist_angle);
-        GraspPose {
-            kind,
-            target: GraspTarget {
-                position: *point,
-                approach,
-                closing: Some(closing),
-            },
-            pre_grasp: point - approach.into_inner() * approach_distance,
-        }
+        pose_at(kind, point, approach, closing, approach_distance)
     };
     let downward = make(ApproachKind::Downward, down);
     let outward = make(ApproachKind::Outward, out);
@@ -127,6 +119,72 @@ pub fn candidate_poses(
         poses.push(outward);
         poses
     }
+}
+
+/// The hand pose at `point` whose tool orientation is `rotation` (as
+/// [`crate::plan::target_rotation`] gives it: tool z along the approach, the
+/// gripper's closing axis along the closing direction). Its kind names the
+/// approach nearest it, for the logs.
+pub fn oriented_pose(
+    robot: &Robot,
+    point: &Point3<f64>,
+    rotation: &UnitQuaternion<f64>,
+    approach_distance: f64,
+) -> GraspPose {
+    let approach = Unit::new_normalize(rotation * Vector3::z());
+    let tool_closing = Vector3::from(robot.config().gripper.closing_axis);
+    let closing = Unit::new_normalize(rotation * tool_closing);
+    let kind = if approach.z < -SAME_APPROACH_DEG.to_radians().cos() {
+        ApproachKind::Downward
+    } else if approach.z.abs() < SAME_APPROACH_DEG.to_radians().sin() {
+        ApproachKind::Outward
+    } else {
+        ApproachKind::Tilted
+    };
+    pose_at(kind, point, approach, closing, approach_distance)
+}
+
+/// The hand at `point` coming in along `approach`, its pre-grasp
+/// `approach_distance` back along it.
+fn pose_at(
+    kind: ApproachKind,
+    point: &Point3<f64>,
+    approach: Unit<Vector3<f64>>,
+    closing: Unit<Vector3<f64>>,
+    approach_distance: f64,
+) -> GraspPose {
+    GraspPose {
+        kind,
+        target: GraspTarget {
+            position: *point,
+            approach,
+            closing: Some(closing),
+        },
+        pre_grasp: point - approach.into_inner() * approach_distance,
+    }
+}
+
+/// Approaches within this angle of each other are the same way in.
+const SAME_APPROACH_DEG: f64 = 5.0;
+
+/// The other ways into a grasp point whose approach `blocked` met something
+/// on the way to its pre-grasp (an object is not in the planner's world: a
+/// downward hand to a glass's stem passes through its bowl): the approaches
+/// of [`candidate_poses`] other than the blocked one, the most different
+/// from it first, since the nearer ones pass close to what stopped it.
+pub fn approach_alternatives(
+    robot: &Robot,
+    point: &Point3<f64>,
+    wrist_angle: f64,
+    blocked: &Unit<Vector3<f64>>,
+) -> Vec<GraspTarget> {
+    let mut others: Vec<(f64, GraspTarget)> = candidate_poses(robot, point, wrist_angle, 0.0, 0.0)
+        .into_iter()
+        .map(|p| (p.target.approach.angle(blocked), p.target))
+        .filter(|(angle, _)| *angle > SAME_APPROACH_DEG.to_radians())
+        .collect();
+    others.sort_by(|a, b| b.0.total_cmp(&a.0));
+    others.into_iter().map(|(_, t)| t).collect()
 }
 
 #[cfg(test)]
@@ -184,5 +242,48 @@ mod tests {
         let p = far[0];
         assert!((p.pre_grasp - p.target.position).norm() - 0.1 < 1e-12);
         assert!(p.pre_grasp.coords.xy().norm() < p.target.position.coords.xy().norm());
+    }
+
+    #[test]
+    fn another_way_in_is_every_other_approach_the_most_different_first() {
+        use crate::plan::target_rotation;
+        for name in ["stair1", "stair2"] {
+            let robot = Robot::load(name).unwrap();
+            let point = Point3::new(0.28, 0.05, 0.03);
+            let down = -Vector3::z_axis();
+            let others = approach_alternatives(&robot, &point, 0.4, &down);
+            let angles: Vec<f64> = others
+                .iter()
+                .map(|t| t.approach.angle(&down).to_degrees())
+                .collect();
+            assert_eq!(angles.len(), 3, "{name}: {angles:?}");
+            for (got, want) in angles.iter().zip([90.0, 60.0, 30.0]) {
+                assert!((got - want).abs() < 1e-9, "{name}: {angles:?}");
+            }
+            // Blocked outward, downward is the most different.
+            let out = outward_direction(&point);
+            let others = approach_alternatives(&robot, &point, 0.4, &out);
+            assert!(others[0].approach.angle(&down) < 1e-12, "{name}");
+            assert!(others.iter().all(|t| t.approach.angle(&out) > 0.1));
+            // Each, asked for by its tool orientation, is the same hand pose
+            // again (how the executive asks the planner for it).
+            for t in &others {
+                let q = target_rotation(&robot, t);
+                let p = oriented_pose(&robot, &point, &q, 0.1);
+                assert!(p.target.approach.angle(&t.approach) < 1e-9, "{name}");
+                let (got, want) = (p.target.closing.unwrap(), t.closing.unwrap());
+                assert!(got.angle(&want) < 1e-9, "{name}");
+                assert!((p.pre_grasp - (point - t.approach.into_inner() * 0.1)).norm() < 1e-12);
+            }
+        }
+        let robot = Robot::load("stair1").unwrap();
+        let q = target_rotation(
+            &robot,
+            &candidate_poses(&robot, &Point3::new(0.3, 0.0, 0.05), 0.0, 0.1, 0.35)[0].target,
+        );
+        assert_eq!(
+            oriented_pose(&robot, &Point3::new(0.3, 0.0, 0.05), &q, 0.1).kind,
+            ApproachKind::Downward
+        );
     }
 }

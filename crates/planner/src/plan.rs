@@ -6,12 +6,12 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use kinematics::{GraspTarget, IkOptions, Robot};
-use nalgebra::{Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use ompl_bridge::{JointLimits, KdlChain, Prm, PrmOptions};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::grasp::{candidate_poses, GraspPose};
+use crate::grasp::{candidate_poses, oriented_pose, GraspPose};
 use crate::trajectory::Trajectory;
 use crate::world::{CollisionWorld, Contact};
 use crate::PlanError;
@@ -307,11 +307,8 @@ pub fn target_rotation(robot: &Robot, target: &GraspTarget) -> UnitQuaternion<f6
         .closing
         .map(|c| c.into_inner())
         .unwrap_or_else(|| z.cross(&Vector3::x()));
-    let c = (c - z * c.dot(&z)).normalize();
-    let tool_c = Vector3::from(robot.config().gripper.closing_axis).normalize();
-    let world = Matrix3::from_columns(&[c, z.cross(&c), z]);
-    let tool = Matrix3::from_columns(&[tool_c, Vector3::z().cross(&tool_c), Vector3::z()]);
-    UnitQuaternion::from_matrix(&(world * tool.transpose()))
+    let tool_c = Vector3::from(robot.config().gripper.closing_axis);
+    kinematics::tool_rotation(&target.approach, &c, &tool_c)
 }
 
 impl Planner {
@@ -627,6 +624,41 @@ impl Planner {
         point: &Point3<f64>,
         wrist_angle: f64,
     ) -> Result<PickPlan, PlanError> {
+        self.check_pick(start, point, wrist_angle)?;
+        let o = &self.options;
+        let poses = candidate_poses(
+            &self.robot,
+            point,
+            wrist_angle,
+            o.approach_distance,
+            o.downward_radius,
+        );
+        self.plan_poses(start, poses)
+    }
+
+    /// Plans a pick of the grasp point with the hand in one given
+    /// orientation (a [`target_rotation`]): the way the executive asks for
+    /// another approach after the arm met the object on the way to the
+    /// first one's pre-grasp.
+    pub fn plan_pick_oriented(
+        &mut self,
+        start: &[f64],
+        point: &Point3<f64>,
+        rotation: &UnitQuaternion<f64>,
+    ) -> Result<PickPlan, PlanError> {
+        self.check_pick(start, point, 0.0)?;
+        let pose = oriented_pose(&self.robot, point, rotation, self.options.approach_distance);
+        self.plan_poses(start, vec![pose])
+    }
+
+    /// What every pick needs: a start within the limits and clear of the
+    /// world, a finite point within the arm's reach.
+    fn check_pick(
+        &self,
+        start: &[f64],
+        point: &Point3<f64>,
+        wrist_angle: f64,
+    ) -> Result<(), PlanError> {
         self.robot.check_limits(start)?;
         if !point.coords.iter().all(|c| c.is_finite()) || !wrist_angle.is_finite() {
             return Err(PlanError::BadInput(format!(
@@ -642,14 +674,11 @@ impl Planner {
         if distance > reach {
             return Err(PlanError::OutOfReach { distance, reach });
         }
-        let o = &self.options;
-        let poses = candidate_poses(
-            &self.robot,
-            point,
-            wrist_angle,
-            o.approach_distance,
-            o.downward_radius,
-        );
+        Ok(())
+    }
+
+    /// The first of `poses` (most preferred first) that plans.
+    fn plan_poses(&mut self, start: &[f64], poses: Vec<GraspPose>) -> Result<PickPlan, PlanError> {
         let mut rejected: Vec<(GraspPose, String)> = Vec::new();
         let mut last_error: Option<PlanError> = None;
         let clearance = self.world.finger_margin() + TABLE_CLEARANCE;
