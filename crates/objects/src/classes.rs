@@ -33,6 +33,9 @@ mod density {
     /// A horn's end caps as solids: a wooden plug (600) faced with 1 mm of
     /// brass over their 8 mm.
     pub const BRASS_FACED_PLUG: f64 = 1600.0;
+    /// A spoon's bowl as a solid: a 1.5 mm steel shell over its outline
+    /// fills about 0.28 of the 8 mm ellipsoid that stands in for it.
+    pub const SPOON_BOWL: f64 = 2200.0;
     /// A phone's average density (glass, aluminium, battery).
     pub const PHONE: f64 = 2300.0;
 }
@@ -1673,7 +1676,7 @@ fn cutlery(rng: &mut impl Rng, fork: bool) -> Draft {
     } else {
         let bowl = meshgen::ellipsoid(Vector3::new(0.025, 0.017, 0.004), 24, 10)
             .transform(|p| p + Vector3::new(0.022, 0.0, 0.004));
-        d.part("spoon bowl", bowl, mat, density::STEEL);
+        d.part("spoon bowl", bowl, mat, density::SPOON_BOWL);
     }
     let xm = -handle_l * 0.55;
     d.grasps

@@ -17,6 +17,24 @@ fn small() -> SceneOptions {
 }
 
 #[test]
+fn cutlery_weighs_what_steel_cutlery_of_its_size_does() {
+    // Spoons and forks with 10-13 cm handles weigh 20 to 45 g. The spoon's
+    // bowl stands in as a solid 8 mm ellipsoid: at steel's density it
+    // weighed 55 g alone, and its torque about a grasp on the handle
+    // turned the spoon out of the fingers in the lift.
+    for class in [ObjectClass::Spoon, ObjectClass::Fork] {
+        for seed in 0..8 {
+            let mass = class.sample_seeded(seed).mass_properties().unwrap().mass;
+            assert!(
+                (0.02..0.045).contains(&mass),
+                "{class} seed {seed}: {:.1} g",
+                mass * 1e3
+            );
+        }
+    }
+}
+
+#[test]
 fn every_class_samples_a_closed_labelled_model_of_plausible_mass() {
     for &class in ObjectClass::ALL {
         for seed in 0..3 {
