@@ -18,10 +18,8 @@ const KNOWN_FAILURES: &[(&str, &str, &str)] = &[
     ("stair1", "plate", "lying flat, its only part narrower than the hand is the rim, which the palm cannot clear"),
     ("stair2", "plate", "lying flat, the rim grasp needs the hand below the table edge the WAM cannot reach"),
     ("stair2", "bowl", "rim grasp from above: the three-finger pair lands on the curved rim and squeezes it out (Sec. 6.3)"),
-    ("stair1", "fork", "flat on the table, 2.5 mm thick: the closing plates pass over it"),
     ("stair1", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     ("stair2", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
-    ("stair1", "spoon", "squeezed with 25 times its weight (about 6 N), the handle turns about the plates as the lift drags the bowl along the table, and slips out (the executive squeezes with 15 N: the demo picks 6 of 8 spoons)"),
     ("stair2", "martini-glass", "held by the stem from the side, it slips out of the three fingers in the lift and falls on its side"),
 ];
 

@@ -40,7 +40,10 @@ const KNOWN_FAILURES: &[(&str, &str)] = &[
         "tall: the grasp point is 10 cm off the handle, and the arm meets the jug's body on the way to the pre-grasp, from above and tilted 30 degrees alike (the jug is not in the planner's world)",
     ),
     ("plate", "lying flat, its only part narrower than the hand is the rim, which the palm cannot clear"),
-    ("fork", "flat on the table, 2.5 mm thick: the closing plates pass over it"),
+    (
+        "fork",
+        "flat on the table, 2.5 mm thick: the first grasp catches the handle, which slips out of the plates while held; the second look's point is 6 cm off it",
+    ),
 ];
 
 fn known(list: &[(&str, &'static str)], object: &str) -> Option<&'static str> {

@@ -1643,6 +1643,9 @@ fn plate(rng: &mut impl Rng) -> Draft {
     d
 }
 
+/// Exponent of a cutlery handle's superellipse section (2 = an ellipse).
+const HANDLE_SQUARENESS: f64 = 5.0;
+
 fn cutlery(rng: &mut impl Rng, fork: bool) -> Draft {
     let handle_l = rng.gen_range(0.1..0.13);
     let hw = rng.gen_range(0.009..0.013);
@@ -1653,10 +1656,29 @@ fn cutlery(rng: &mut impl Rng, fork: bool) -> Draft {
     let path: Vec<Point3<f64>> = (0..=16)
         .map(|k| Point3::new(-handle_l * k as f64 / 16.0, 0.0, 0.0))
         .collect();
-    // Flatten the round tube to the sheet thickness, then bend the end up.
+    // Square the round tube's section off (a superellipse), flatten it to
+    // the sheet thickness, then bend the end up. Stamped from sheet, a
+    // handle has flat edges; an elliptical one thins to a knife edge at
+    // mid-height, 1.25 mm up, and with the fingertips 1 mm above the table
+    // the plates slid past it or let it turn out.
     let handle = meshgen::tube(&path, |s| hw / 2.0 * (0.55 + 0.45 * s), 16).transform(|p| {
         let lift = 0.004 * (p.x / handle_l).powi(2);
-        Point3::new(p.x, p.y, p.z * (th / hw) + th / 2.0 + lift)
+        let r = p.y.hypot(p.z);
+        // Rounding's crumbs (a seam's sine of 2 pi) stay zero: the power
+        // would blow them up to microns and open the seam.
+        let squared = |v: f64| {
+            let u = if r > 0.0 { v / r } else { 0.0 };
+            if u.abs() < 1e-9 {
+                v
+            } else {
+                r * u.signum() * u.abs().powf(2.0 / HANDLE_SQUARENESS)
+            }
+        };
+        Point3::new(
+            p.x,
+            squared(p.y),
+            squared(p.z) * (th / hw) + th / 2.0 + lift,
+        )
     });
     d.part("handle", handle, mat.clone(), density::STEEL);
     if fork {

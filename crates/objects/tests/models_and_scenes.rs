@@ -35,6 +35,49 @@ fn cutlery_weighs_what_steel_cutlery_of_its_size_does() {
 }
 
 #[test]
+fn cutlery_handles_have_flat_edges_where_they_are_grasped() {
+    // Stamped from sheet, a handle's edge is a flat face; an elliptical
+    // section thins to a knife edge half way up its 2.5 mm, which fingertips
+    // 1 mm above the table ride over.
+    for class in [ObjectClass::Spoon, ObjectClass::Fork] {
+        for seed in 0..4 {
+            let m = class.sample_seeded(seed);
+            let name = format!("{class} seed {seed}");
+            let handle = m.parts.iter().find(|p| p.name == "handle").expect(&name);
+            let label = &m.grasps[0];
+            let x = (label.a.x + label.b.x) / 2.0;
+            // The ring of the handle's section nearest the label's middle.
+            let positions = handle.mesh.positions();
+            let nearest = positions
+                .iter()
+                .map(|p| (p.x - x).abs())
+                .fold(f64::INFINITY, f64::min);
+            let ring: Vec<_> = positions
+                .iter()
+                .filter(|p| (p.x - x).abs() < nearest + 1e-9)
+                .collect();
+            let y_mid = ring.iter().map(|p| p.y).sum::<f64>() / ring.len() as f64;
+            let half_width = ring.iter().map(|p| (p.y - y_mid).abs()).fold(0.0, f64::max);
+            let span = |ps: &[&&nalgebra::Point3<f64>]| {
+                let z = ps.iter().map(|p| p.z);
+                z.clone().fold(f64::NEG_INFINITY, f64::max) - z.fold(f64::INFINITY, f64::min)
+            };
+            let edge: Vec<_> = ring
+                .iter()
+                .filter(|p| (p.y - y_mid).abs() >= 0.95 * half_width)
+                .collect();
+            let all: Vec<_> = ring.iter().collect();
+            assert!(
+                span(&edge) >= 0.5 * span(&all),
+                "{name}: the edge within 5 % of the widest spans {:.2} of the {:.2} mm section",
+                span(&edge) * 1e3,
+                span(&all) * 1e3
+            );
+        }
+    }
+}
+
+#[test]
 fn every_class_samples_a_closed_labelled_model_of_plausible_mass() {
     for &class in ObjectClass::ALL {
         for seed in 0..3 {
