@@ -32,10 +32,6 @@ const KNOWN_FAILURES: &[(&str, &str)] = &[
         "lying flat: wider than the 7.5 cm hand across the cover, and a finger cannot pass under it to close across the thickness (footnote 2)",
     ),
     (
-        "power-horn",
-        "the first grasp comes down on the horn 2.6 cm above the grasp point; of the moved grasps one lifts it and loses it, and the second look's point is on the table beside it",
-    ),
-    (
         "jug",
         "tall: the grasp point is 10 cm off the handle, and the arm meets the jug's body on the way to the pre-grasp, from above and tilted 30 degrees alike (the jug is not in the planner's world)",
     ),

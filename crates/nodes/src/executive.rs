@@ -94,8 +94,9 @@ pub struct ExecutiveConfig {
     /// Hold the lifted object this many seconds of robot time (the paper
     /// checks 30 s).
     pub hold_seconds: f64,
-    /// Grip force limit, newtons.
-    pub grip_force: f64,
+    /// Grip force limit, newtons; `None` squeezes as hard as the robot's
+    /// gripper can (its `max_force`), since the object's weight is unknown.
+    pub grip_force: Option<f64>,
     /// Hypotheses tried after a failed grasp.
     pub retries: usize,
     /// After a grasp that came down on the object with a finger (its
@@ -161,7 +162,7 @@ impl Default for ExecutiveConfig {
             motion_slack: Duration::from_secs(20),
             plan_time_limit: 5.0,
             hold_seconds: 30.0,
-            grip_force: 15.0,
+            grip_force: None,
             retries: 1,
             recentre_tries: MAX_RECENTRE_TRIES,
             max_hypotheses: 5,
@@ -568,6 +569,13 @@ pub struct Executive<'a> {
 impl<'a> Executive<'a> {
     pub fn new(lcm: &'a Lcm, cfg: ExecutiveConfig) -> Result<Self, ExecutiveError> {
         let robot = Robot::load(&cfg.robot)?;
+        if let Some(f) = cfg.grip_force {
+            if !(f.is_finite() && f > 0.0) {
+                return Err(ExecutiveError::Config(format!(
+                    "grip force {f} N, expected a finite force > 0"
+                )));
+            }
+        }
         let camera = match &cfg.camera {
             Some(c) => c.clone(),
             None => robot
@@ -1001,12 +1009,19 @@ impl<'a> Executive<'a> {
         self.move_to(&home, what)
     }
 
+    /// The force every gripper command carries, newtons.
+    fn grip_force(&self) -> f64 {
+        self.cfg
+            .grip_force
+            .unwrap_or(self.robot.config().gripper.max_force)
+    }
+
     fn gripper(&mut self, opening: f64, what: &str) -> Result<arm_status_t, StepFailure> {
         let cmd = gripper_command_t {
             utime: now_utime(),
             robot: self.robot.name().to_string(),
             opening,
-            max_force: self.cfg.grip_force,
+            max_force: self.grip_force(),
         };
         self.lcm
             .publish(&self.robot.config().channels.gripper_command, &cmd)
@@ -2530,6 +2545,54 @@ mod tests {
         while matches!(lcm.handle_timeout(Duration::ZERO), Ok(true)) {}
         let released = clock.try_recv().expect("a release").unwrap();
         assert_eq!(released.message.utime, 1_000);
+    }
+
+    /// The object's weight is unknown: the hand squeezes with all its
+    /// gripper has unless the config names a force, and a force that is no
+    /// force is refused.
+    #[test]
+    fn the_hand_squeezes_with_the_grippers_force_unless_told_otherwise() {
+        let lcm = Lcm::new("memq://").unwrap();
+        let commanded = |cfg: ExecutiveConfig| {
+            let mut exec = Executive::new(&lcm, cfg).unwrap();
+            let channel = exec.robot.config().channels.gripper_command.clone();
+            let rated = exec.robot.config().gripper.max_force;
+            let commands = lcm.subscribe::<gripper_command_t>(&channel, 4).unwrap();
+            // No simulator answers: the wait times out, the command is out.
+            assert!(exec.gripper(0.0, "closing the hand").is_err());
+            while matches!(lcm.handle_timeout(Duration::ZERO), Ok(true)) {}
+            let cmd = commands.try_recv().expect("a gripper command").unwrap();
+            (cmd.message.max_force, rated)
+        };
+        let quick = ExecutiveConfig {
+            status_timeout: Duration::from_millis(20),
+            motion_slack: Duration::from_millis(20),
+            ..ExecutiveConfig::default()
+        };
+        for robot in ["stair1", "stair2"] {
+            let (force, rated) = commanded(ExecutiveConfig {
+                robot: robot.into(),
+                ..quick.clone()
+            });
+            assert_eq!(force, rated, "{robot}");
+        }
+        let (force, _) = commanded(ExecutiveConfig {
+            grip_force: Some(7.5),
+            ..quick.clone()
+        });
+        assert_eq!(force, 7.5);
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let err = Executive::new(
+                &lcm,
+                ExecutiveConfig {
+                    grip_force: Some(bad),
+                    ..quick.clone()
+                },
+            )
+            .err()
+            .expect("refused");
+            assert!(err.to_string().contains("grip force"), "{err}");
+        }
     }
 
     #[test]
