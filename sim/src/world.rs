@@ -357,6 +357,72 @@ fn box_centre_behind_grasp(model: &ObjectModel, pose: &Isometry3<f64>, side: f64
     [com.x - back.x, com.y - back.y]
 }
 
+/// A plate as a person loads a rack (Sec. 6.3: "inserted over or between
+/// the prongs"): on its edge with its faces across the slot, leaning 8 to
+/// 14 degrees onto a row of tines (the middle slot, either row) or onto
+/// the rack's wall (an outer slot, leaning outwards, clear of the middle
+/// item). Lying flat it would not fit a slot: the tines would go through
+/// it, and the rim would lie 2 cm above the rack's floor, out of any hand's
+/// reach between the wires. `rack_xy` is the rack's centre, `dy` the
+/// slot's offset from it, `floor` the top of the rack's floor.
+fn plate_loaded_in_rack(
+    model: &ObjectModel,
+    rng: &mut ChaCha8Rng,
+    rack_xy: [f64; 2],
+    dy: f64,
+    floor: f64,
+) -> Isometry3<f64> {
+    use objects::fixtures::{
+        RACK_HALF_SIZE, RACK_TINE_HEIGHT, RACK_TINE_ROWS_Y, RACK_WALL_HEIGHT, RACK_WIRE_HALF,
+    };
+    let lean = rng.gen_range(8f64..14.0).to_radians();
+    // Which way the top leans (+1: towards +y), and what it leans on: the
+    // face of a tine row or of the wall, and how high that is.
+    let (towards, support_dy, support_h) = if dy == 0.0 {
+        let row = if rng.gen_bool(0.5) { 1 } else { 0 };
+        let s = RACK_TINE_ROWS_Y[row].signum();
+        (s, RACK_TINE_ROWS_Y[row], RACK_TINE_HEIGHT)
+    } else {
+        let s = dy.signum();
+        (s, s * RACK_HALF_SIZE[1], RACK_WALL_HEIGHT)
+    };
+    let support_y = rack_xy[1] + support_dy - towards * RACK_WIRE_HALF;
+    // The plate's axis (its local z) along +y, tipped by `lean` so that its
+    // top goes towards +y; turned a half turn about the vertical to lean
+    // towards -y.
+    let half_turns = if towards > 0.0 { 0.0 } else { 1.0 };
+    let rot =
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), half_turns * std::f64::consts::PI)
+            * UnitQuaternion::from_axis_angle(
+                &Vector3::x_axis(),
+                -(std::f64::consts::FRAC_PI_2 + lean),
+            );
+    let points: Vec<Vector3<f64>> = model
+        .parts
+        .iter()
+        .flat_map(|p| p.mesh.positions().iter().map(|v| rot * v.coords))
+        .collect();
+    let lo = points
+        .iter()
+        .fold(Vector3::repeat(f64::INFINITY), |a, q| a.inf(q));
+    let hi = points
+        .iter()
+        .fold(Vector3::repeat(f64::NEG_INFINITY), |a, q| a.sup(q));
+    // Below the support's top the plate stays on its side of it, a few
+    // millimetres off, and tips onto it as the world starts.
+    let reach = points
+        .iter()
+        .filter(|q| q.z - lo.z <= support_h)
+        .map(|q| towards * q.y)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let gap = 0.003;
+    let ty = support_y - towards * (gap + reach);
+    Isometry3::from_parts(
+        Translation3::new(rack_xy[0] - (lo.x + hi.x) / 2.0, ty, floor + 0.002 - lo.z),
+        rot,
+    )
+}
+
 fn axis_box(id: u32, centre: Vector3<f64>, he: Vector3<f64>, wire: bool) -> Fixture {
     Fixture {
         id,
@@ -435,16 +501,21 @@ impl World {
                     let id = FIRST_FIXTURE_ID + k as u32;
                     fixtures.push(axis_box(id, b.centre, b.half_extents, true));
                 }
-                placements.push((target, x0, y0, floor, None));
                 // Other items in the outer slots.
                 let others = [ObjectClass::Mug, ObjectClass::Plate, ObjectClass::Bowl];
+                let mut items = vec![(target, 0.0)];
                 for (k, dy) in objects::fixtures::RACK_SLOTS_Y[1..].iter().enumerate() {
                     let c = others[rng.gen_range(0..others.len())];
                     let m = ObjectSpec::Class(c).model_within(
                         opts.seed.wrapping_add(1000 + k as u64),
                         robot.config().driver.payload,
                     )?;
-                    placements.push((m, x0, y0 + dy, floor, None));
+                    items.push((m, *dy));
+                }
+                for (model, dy) in items {
+                    let pose = (model.class == Some(ObjectClass::Plate))
+                        .then(|| plate_loaded_in_rack(&model, &mut rng, [x0, y0], dy, floor));
+                    placements.push((model, x0, y0 + dy, floor, pose));
                 }
             }
         }

@@ -349,3 +349,52 @@ fn a_mug_whose_decomposition_made_parry_panic_is_built() {
         lowest_z(&s, 0)
     );
 }
+
+/// A plate in the rack stands on its edge, faces across its slot, leaning
+/// on a row of tines or the rack's wall as a person loads one (Sec. 6.3),
+/// not lying flat with the tines through it, and stays so: its top rim is
+/// then above the wires, where a hand can close across it.
+#[test]
+fn plates_in_the_rack_stand_on_their_edges() {
+    let mut plates = 0;
+    for (robot, seed) in ["stair1", "stair2"]
+        .into_iter()
+        .flat_map(|r| (200..204).map(move |seed| (r, seed)))
+    {
+        let mut s = build(
+            robot,
+            SceneKind::Dishwasher,
+            ObjectSpec::Class(ObjectClass::Plate),
+            seed,
+        );
+        s.run_for(3.0);
+        let floor = {
+            let f = &s.world.fixtures[0];
+            f.pose.translation.z + f.half_extents.z
+        };
+        for i in 0..s.world.objects.len() {
+            if s.world.objects[i].model.class != Some(ObjectClass::Plate) {
+                continue;
+            }
+            plates += 1;
+            let axis = s.object_pose(i).unwrap().rotation * ::nalgebra::Vector3::z();
+            // Lying flat, its axis would be vertical (90 degrees).
+            let lean = axis.z.abs().asin().to_degrees();
+            assert!(
+                lean < 25.0,
+                "{robot} seed {seed} plate {i}: leans {lean:.1} degrees off vertical"
+            );
+            let bottom = lowest_z(&s, i);
+            assert!(
+                (bottom - floor).abs() < 0.004,
+                "{robot} seed {seed} plate {i}: lowest at {bottom:.4}, the rack's floor at {floor:.4}"
+            );
+            let v = &s.ground_truth().objects[i].linear_velocity;
+            assert!(
+                v.iter().all(|c| c.abs() < 0.01),
+                "{robot} seed {seed} plate {i} still moving: {v:?}"
+            );
+        }
+    }
+    assert!(plates >= 10, "only {plates} plates in the racks");
+}

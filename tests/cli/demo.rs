@@ -257,7 +257,7 @@ fn an_object_the_simulator_cannot_build_is_refused_before_anything_starts() {
 #[test]
 fn the_dishwasher_demo_makes_one_pick_per_rack_slot() {
     let out = out_dir("demo-dishwasher");
-    let (_, report) = demo(&["--scene", "dishwasher", "--trials", "1"], &out);
+    let (stdout, report) = demo(&["--scene", "dishwasher", "--trials", "1"], &out);
     assert_eq!(report["scene"], "dishwasher");
     let picks = report["trials"].as_array().expect("trials");
     // One pick per item, unless the arm faults: then it is left where it
@@ -281,6 +281,19 @@ fn the_dishwasher_demo_makes_one_pick_per_rack_slot() {
         assert!(items.contains(&o), "{o} is not a rack item: {p}");
         assert_eq!(p["seed"], 0);
     }
+    // Table 2's line counts every pick (all are of its classes) beside the
+    // paper's 80 %.
+    let table2 = report["paper_table2"].as_array().expect("paper_table2");
+    let overall = table2.last().expect("an overall row");
+    assert_eq!(overall["class"], "overall", "{report}");
+    assert_eq!(overall["picks"], picks.len());
+    let picked = picks
+        .iter()
+        .filter(|p| p["outcome"] == "succeeded" && p["sim_lifted"] == true)
+        .count();
+    assert_eq!(overall["succeeded"], picked, "{report}");
+    assert_eq!(overall["paper_success_rate"], 0.8);
+    assert!(stdout.contains("Table 2 overall: "), "{stdout}");
 }
 
 /// The README's record-and-replay: a demo's bus, recorded by Debian's

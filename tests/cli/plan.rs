@@ -29,7 +29,7 @@ fn a_rack_pick_prints_its_trajectory_and_writes_the_picture() {
     // A grasp point in the rack, where the planner bench plans its picks.
     let robot = Robot::load("stair2").unwrap();
     let (x0, y0) = scenes::work_centre(&robot);
-    let grasp = format!("{x0},{},0.15,0.0", y0 + 0.05);
+    let grasp = format!("{x0},{},0.15,0.0", y0 + 0.02);
     let out = plan(&[
         "--robot",
         "stair2",

@@ -1421,6 +1421,51 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
             "paper_mean_error_cm": half.paper_mean_error_cm()}),
         );
     }
+    // Table 2: the paper's STAIR 1 unloading a rack, per class of the item
+    // lifted or aimed at (as the rows above), its rates beside ours.
+    let mut table2 = Vec::new();
+    if args.scene == "dishwasher" {
+        let of_class = |t: &&Trial| {
+            t.object
+                .parse::<objects::ObjectClass>()
+                .ok()
+                .and_then(|c| c.table2_success_rate())
+                .is_some()
+        };
+        for c in objects::ObjectClass::ALL {
+            let Some(paper) = c.table2_success_rate() else {
+                continue;
+            };
+            let Some(t) = Tally::of(trials.iter().filter(|t| t.object == c.name())) else {
+                continue;
+            };
+            println!(
+                "Table 2, {}: {}/{} picks succeeded ({:.0} %; paper {:.0} %)",
+                c.name(),
+                t.picked,
+                t.trials,
+                t.success_percent(),
+                100.0 * paper
+            );
+            table2.push(
+                json!({"class": c.name(), "picks": t.trials, "succeeded": t.picked,
+                "paper_success_rate": paper}),
+            );
+        }
+        if let Some(t) = Tally::of(trials.iter().filter(of_class)) {
+            println!(
+                "Table 2 overall: {}/{} picks succeeded ({:.0} %; paper {:.0} %)",
+                t.picked,
+                t.trials,
+                t.success_percent(),
+                100.0 * objects::TABLE2_OVERALL_SUCCESS_RATE
+            );
+            table2.push(
+                json!({"class": "overall", "picks": t.trials, "succeeded": t.picked,
+                "paper_success_rate": objects::TABLE2_OVERALL_SUCCESS_RATE}),
+            );
+        }
+    }
     let detail: Vec<_> = trials
         .iter()
         .map(|t| {
@@ -1439,7 +1484,7 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
             })
         })
         .collect();
-    let report = json!({"robot": args.robot, "scene": args.scene, "per_object": rows, "groups": groups, "paper_table1": table1, "trials": detail});
+    let report = json!({"robot": args.robot, "scene": args.scene, "per_object": rows, "groups": groups, "paper_table1": table1, "paper_table2": table2, "trials": detail});
     let path = args.out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", path.display()))?;

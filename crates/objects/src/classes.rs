@@ -131,6 +131,9 @@ impl Table1Half {
     }
 }
 
+/// Table 2's overall grasp success rate for unloading the rack (Sec. 6.3).
+pub const TABLE2_OVERALL_SUCCESS_RATE: f64 = 0.8;
+
 /// A class name that is not one of [`ObjectClass::ALL`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("unknown object class {name:?}, expected one of: {}", ObjectClass::ALL.iter().map(|c| c.name()).collect::<Vec<_>>().join(", "))]
@@ -188,6 +191,20 @@ impl ObjectClass {
             Stapler | DuctTape | Keys | Marker | Screwdriver | Toothbrush | KnifeCutter | Jug
             | TranslucentBox | PowerHorn | CoiledWire => Some(Table1Half::Novel),
             MartiniGlass | Bowl | Plate | Spoon | Fork => None,
+        }
+    }
+
+    /// The grasp success rate the paper's Table 2 gives this class when
+    /// STAIR 1 unloaded it from a dishwasher rack (Sec. 6.3: plates, bowls,
+    /// mugs and wine glasses, five trials each); `None` for the others.
+    pub fn table2_success_rate(self) -> Option<f64> {
+        use ObjectClass::*;
+        match self {
+            Plate => Some(1.0),
+            Bowl => Some(0.8),
+            Mug => Some(0.6),
+            WineGlass => Some(0.8),
+            _ => None,
         }
     }
 
@@ -857,7 +874,7 @@ const RING_MIN_CHORDS: usize = 24;
 
 /// A label on a part round about the object's vertical axis, then the same
 /// label at every other azimuth ([`GraspLabel::around_z`]): any azimuth of
-/// a tape roll's wall, a coil or a bowl's rim is grasped alike, so the
+/// a tape roll's wall, a coil, a bowl's or a plate's rim is grasped alike, so the
 /// whole ring is the grasp region the demo measures its error against.
 /// The labelled azimuth stays first.
 fn all_round(label: GraspLabel) -> Vec<GraspLabel> {
@@ -1632,14 +1649,16 @@ fn plate(rng: &mut impl Rng) -> Draft {
         ceramic(colour, rng),
         density::CERAMIC,
     );
+    // The rim pinched across its thickness, from outside; any azimuth alike
+    // (at the top of a plate standing in a rack, a hand from above).
     let p = Point3::new(r - t * 1.5, 0.0, depth);
-    d.grasps.push(GraspLabel::segment(
+    d.grasps.extend(all_round(GraspLabel::segment(
         p,
         p,
         t / 2.0,
         -Vector3::x(),
         Vector3::z(),
-    ));
+    )));
     d
 }
 
@@ -1732,6 +1751,26 @@ mod tests {
             5
         );
         assert_eq!(ObjectClass::novel().count(), 17);
+    }
+
+    #[test]
+    fn table2_has_rows_for_the_four_classes_unloaded_from_the_rack() {
+        let rows: Vec<_> = ObjectClass::ALL
+            .iter()
+            .filter_map(|c| Some((c.name(), c.table2_success_rate()?)))
+            .collect();
+        assert_eq!(
+            rows,
+            [
+                ("mug", 0.6),
+                ("wine-glass", 0.8),
+                ("bowl", 0.8),
+                ("plate", 1.0)
+            ]
+        );
+        // "an average grasping success rate of 80.0% in a total of 20 trials"
+        let mean = rows.iter().map(|r| r.1).sum::<f64>() / rows.len() as f64;
+        assert!((mean - TABLE2_OVERALL_SUCCESS_RATE).abs() < 1e-12);
     }
 
     #[test]

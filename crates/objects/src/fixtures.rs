@@ -18,6 +18,15 @@ pub const RACK_FLOOR_HEIGHT: f64 = 0.03;
 /// Where items stand, as y offsets from the rack's centre: the middle slot
 /// and one either side, between the two rows of tines.
 pub const RACK_SLOTS_Y: [f64; 3] = [0.0, -0.16, 0.16];
+/// Height of the rack's walls above its floor, metres.
+pub const RACK_WALL_HEIGHT: f64 = 0.08;
+/// Height of a tine above the rack's floor, metres.
+pub const RACK_TINE_HEIGHT: f64 = 0.08;
+/// Half the thickness of the rack's wire (walls, floor, tines), metres.
+pub const RACK_WIRE_HALF: f64 = 0.003;
+/// The two rows of tines, as y offsets from the rack's centre, between the
+/// middle slot and each outer one.
+pub const RACK_TINE_ROWS_Y: [f64; 2] = [-0.08, 0.08];
 
 /// The top of the rack's floor, where items stand, for a table top at
 /// `table_top`.
@@ -27,11 +36,12 @@ pub fn rack_floor(table_top: f64) -> f64 {
 
 /// A dishwasher-like rack of thin wire bars centred at `centre_xy` on a
 /// table whose top is at `table_top`: floor, four walls 8 cm high, and two
-/// rows of five 5 cm tines between the slots ([`RACK_SLOTS_Y`]).
+/// rows of five 8 cm tines between the slots ([`RACK_SLOTS_Y`]), each row
+/// joined at the top by a rail.
 pub fn dishwasher_rack(centre_xy: [f64; 2], table_top: f64) -> Vec<FixtureBox> {
     let [x0, y0] = centre_xy;
     let [hx, hy] = RACK_HALF_SIZE;
-    let (wall_h, wire, tine_h) = (0.08, 0.003, 0.05);
+    let (wall_h, wire, tine_h) = (RACK_WALL_HEIGHT, RACK_WIRE_HALF, RACK_TINE_HEIGHT);
     let floor = rack_floor(table_top);
     let mut boxes = Vec::new();
     let mut add = |name: String, c: Vector3<f64>, he: Vector3<f64>| {
@@ -58,12 +68,19 @@ pub fn dishwasher_rack(centre_xy: [f64; 2], table_top: f64) -> Vec<FixtureBox> {
             Vector3::new(hx, wire, wall_h / 2.0),
         );
     }
-    for (row, s) in [-1.0, 1.0].into_iter().enumerate() {
+    for (row, dy) in RACK_TINE_ROWS_Y.into_iter().enumerate() {
+        // The wire joining the row's tops, as a real rack's: a plate
+        // leaning on it rests there (on a bare tine's top it slid over).
+        add(
+            format!("rack rail {row}"),
+            Vector3::new(x0, y0 + dy, floor + tine_h - wire),
+            Vector3::new(hx, wire, wire),
+        );
         for k in 0..5 {
             let tx = x0 - hx + (k as f64 + 0.5) * (2.0 * hx / 5.0);
             add(
                 format!("rack tine {row}.{k}"),
-                Vector3::new(tx, y0 + s * 0.08, floor + tine_h / 2.0),
+                Vector3::new(tx, y0 + dy, floor + tine_h / 2.0),
                 Vector3::new(wire, wire, tine_h / 2.0),
             );
         }
@@ -78,7 +95,7 @@ mod tests {
     #[test]
     fn the_rack_stands_on_the_table_with_its_slots_clear_of_the_tines() {
         let boxes = dishwasher_rack([0.3, 0.1], 0.02);
-        assert_eq!(boxes.len(), 1 + 4 + 10);
+        assert_eq!(boxes.len(), 1 + 4 + 2 + 10);
         let lowest = boxes
             .iter()
             .map(|b| b.centre.z - b.half_extents.z)
@@ -86,7 +103,10 @@ mod tests {
         assert!((lowest - (0.02 + RACK_FLOOR_HEIGHT - 0.006)).abs() < 1e-12);
         for dy in RACK_SLOTS_Y {
             let y = 0.1 + dy;
-            for b in boxes.iter().filter(|b| b.name.contains("tine")) {
+            for b in boxes
+                .iter()
+                .filter(|b| b.name.contains("tine") || b.name.contains("rail"))
+            {
                 assert!((b.centre.y - y).abs() > 0.05, "{} at slot {dy}", b.name);
             }
         }

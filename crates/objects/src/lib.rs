@@ -41,7 +41,7 @@ pub mod physics;
 pub mod scene;
 pub mod sheet;
 
-pub use classes::{ObjectClass, Table1Half, UnknownClass};
+pub use classes::{ObjectClass, Table1Half, UnknownClass, TABLE2_OVERALL_SUCCESS_RATE};
 pub use io::{load_model, LoadError, Sidecar, SidecarGrasp};
 
 /// A round part's axis within about 17 degrees of vertical stands upright.

@@ -263,10 +263,10 @@ fn prm_queries(c: &mut Criterion, check: &CheckCost) {
     let robot = Arc::new(Robot::load("stair2").unwrap());
     let (x0, y0) = scenes::work_centre(&robot);
     let rack = [
-        (Point3::new(x0, y0 + 0.05, 0.15), 0.0),
+        (Point3::new(x0, y0 + 0.02, 0.15), 0.0),
         (Point3::new(x0 - 0.08, y0, 0.15), 0.5),
-        (Point3::new(x0 + 0.05, y0 - 0.04, 0.16), 0.0),
-        (Point3::new(x0 + 0.02, y0 + 0.05, 0.15), 0.3),
+        (Point3::new(x0 + 0.05, y0 - 0.02, 0.16), 0.0),
+        (Point3::new(x0 + 0.02, y0 + 0.02, 0.15), 0.3),
     ];
     let clutter = [
         (Point3::new(x0, y0, 0.05), 0.3),
@@ -323,9 +323,9 @@ fn pick_plans(c: &mut Criterion) {
     let home = robot.config().driver.home.clone();
     let (x0, y0) = scenes::work_centre(&robot);
     let goals = [
-        Point3::new(x0, y0 + 0.05, 0.15),
+        Point3::new(x0, y0 + 0.02, 0.15),
         Point3::new(x0 - 0.08, y0, 0.15),
-        Point3::new(x0 + 0.05, y0 - 0.04, 0.16),
+        Point3::new(x0 + 0.05, y0 - 0.02, 0.16),
     ];
     let fresh = || {
         let world = scenes::rack_world(&robot, 0.005);

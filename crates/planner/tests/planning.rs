@@ -163,7 +163,7 @@ fn wam_picks_from_the_dishwasher_rack_with_clearance() {
     let mut p = planner("stair2", "dishwasher", PlannerOptions::default());
     let home = p.robot().config().driver.home.clone();
     let (x0, y0) = scenes::work_centre(p.robot());
-    let point = Point3::new(x0 + 0.02, y0 + 0.05, 0.15);
+    let point = Point3::new(x0 + 0.02, y0 + 0.02, 0.15);
     let plan = p.plan_pick(&home, &point, 0.0).unwrap();
     assert!(plan.clearance > 0.0);
     assert_executable(&p, &plan.transit, plan.opening, true);
@@ -172,7 +172,7 @@ fn wam_picks_from_the_dishwasher_rack_with_clearance() {
     let kept = p.roadmap_size();
     assert!(kept > 0);
     let again = p
-        .plan_pick(&home, &Point3::new(x0 + 0.02, y0 - 0.05, 0.15), 0.5)
+        .plan_pick(&home, &Point3::new(x0 + 0.02, y0 - 0.02, 0.15), 0.5)
         .unwrap();
     // The roadmap is per hand opening (unless the opening is planned).
     assert_eq!(again.opening, plan.opening);
@@ -311,7 +311,7 @@ fn a_new_scene_rebuilds_the_roadmap_and_plans_around_it() {
     let mut p = planner("stair2", "table", PlannerOptions::default());
     let home = p.robot().config().driver.home.clone();
     let (x0, y0) = scenes::work_centre(p.robot());
-    let point = Point3::new(x0 + 0.02, y0 + 0.05, 0.15);
+    let point = Point3::new(x0 + 0.02, y0 + 0.02, 0.15);
     p.plan_pick(&home, &point, 0.0).unwrap();
     assert!(p.roadmap_size() > 0);
     let robot = p.robot().clone();
