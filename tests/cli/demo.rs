@@ -229,6 +229,10 @@ fn an_object_the_simulator_cannot_build_is_refused_before_anything_starts() {
             vec!["--scene", "kitchen"],
             vec!["--scene kitchen", "table, boxes or dishwasher"],
         ),
+        (
+            vec!["--max-hypotheses", "101"],
+            vec!["--max-hypotheses 101", "expected 1 to 100"],
+        ),
     ] {
         let model = common::stack::model_path();
         let mut all = vec![

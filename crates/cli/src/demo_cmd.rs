@@ -44,6 +44,10 @@ pub struct ExecutiveArgs {
     /// finger (0 to 3), besides the retries.
     #[arg(long, default_value_t = nodes::executive::MAX_RECENTRE_TRIES)]
     pub recentre_tries: usize,
+    /// Hypotheses to ask the locator for, best first, which the planner
+    /// tries in turn until one can be reached (1 to 100; default 5).
+    #[arg(long)]
+    pub max_hypotheses: Option<usize>,
     /// Wrist-camera views to triangulate from (at least 2; STAIR 1).
     #[arg(long)]
     pub views: Option<usize>,
@@ -83,6 +87,17 @@ fn seconds(value: Option<f64>, flag: &str, default: Duration) -> Result<Duration
         Some(s) if s.is_finite() && s > 0.0 => Ok(Duration::from_secs_f64(s)),
         Some(s) => bail!("{flag} {s}: expected a finite number of seconds > 0"),
     }
+}
+
+/// `--max-hypotheses`: 1 to what the locator serves.
+fn check_max_hypotheses(n: usize) -> Result<()> {
+    if !(1..=locate::MAX_TOP_K).contains(&n) {
+        bail!(
+            "--max-hypotheses {n}: expected 1 to {} (the locator returns at most that many)",
+            locate::MAX_TOP_K
+        );
+    }
+    Ok(())
 }
 
 fn parse_point(s: &str, what: &str) -> Result<Point3<f64>> {
@@ -126,6 +141,10 @@ pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
             args.recentre_tries,
             nodes::executive::MAX_RECENTRE_TRIES
         );
+    }
+    if let Some(n) = args.max_hypotheses {
+        check_max_hypotheses(n)?;
+        cfg.max_hypotheses = n as i32;
     }
     if let Some(v) = args.views {
         cfg.views = v;
@@ -188,6 +207,11 @@ pub struct DemoArgs {
     /// the executive's).
     #[arg(long)]
     recentre_tries: Option<usize>,
+    /// Hypotheses the executive asks the locator for (1 to 100; default
+    /// 5, and 15 in the dishwasher, where the best few often lie on the
+    /// rack's wires, out of any hand's reach).
+    #[arg(long)]
+    max_hypotheses: Option<usize>,
     /// Seed of the first trial's scene (trial k uses seed + k).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -272,12 +296,24 @@ impl DemoArgs {
             v.push("--recentre-tries".into());
             v.push(n.to_string());
         }
+        if let Some(n) = self.max_hypotheses {
+            v.push("--max-hypotheses".into());
+            v.push(n.to_string());
+        }
         if self.free_running {
             v.push("--free-running".into());
         }
         v
     }
 }
+
+/// Hypotheses the executive asks for in a rack. With STAIR 2's fixed
+/// camera every pick of a rack sees the same image while nothing moves,
+/// and the best five often lie on the wires, where no hand fits: over
+/// `stair demo [--robot stair2] --scene dishwasher --trials 4 --hold 5`,
+/// seeds 200 and 300, 15 picked 4 of 24 on STAIR 2 (1 with five) and 5
+/// of 24 on STAIR 1 (4).
+const DISHWASHER_HYPOTHESES: usize = 15;
 
 /// Ground truth messages the demo keeps queued between polls.
 const TRUTH_QUEUE: usize = 4096;
@@ -749,6 +785,9 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     if args.trials == 0 {
         bail!("--trials 0: nothing to do");
     }
+    if let Some(n) = args.max_hypotheses {
+        check_max_hypotheses(n)?;
+    }
     if !args.model.exists() {
         bail!(
             "the grasp model {} does not exist (run from the repository root, or pass --model)",
@@ -858,6 +897,12 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     }
     if let Some(r) = args.recentre_tries {
         executive.extend(["--recentre-tries".into(), r.to_string()]);
+    }
+    let max_hypotheses = args
+        .max_hypotheses
+        .or((args.scene == "dishwasher").then_some(DISHWASHER_HYPOTHESES));
+    if let Some(n) = max_hypotheses {
+        executive.extend(["--max-hypotheses".into(), n.to_string()]);
     }
     if !args.free_running {
         executive.push("--lockstep".into());
@@ -1636,6 +1681,11 @@ mod tests {
             "0.3",
             "--retries",
             "4",
+            "--recentre-tries",
+            "2",
+            "--max-hypotheses",
+            "12",
+            "--free-running",
         ]
         .iter()
         .map(|s| s.to_string())

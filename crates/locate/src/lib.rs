@@ -76,6 +76,11 @@ pub enum LocateError {
     },
 }
 
+/// The most hypotheses a locator returns. Each is a separate peak after
+/// non-maximum suppression and the search keeps 64 candidates per wanted
+/// one, so a count from the bus is bounded before anything is allocated.
+pub const MAX_TOP_K: usize = 100;
+
 /// Locator parameters; every field has a default, so a config file may give any subset.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -94,7 +99,7 @@ pub struct LocatorConfig {
     /// where grasp points lie on a table, learnt from the training objects.
     /// `None` = uniform. Needs `table_z`.
     pub height_prior: Option<HeightPrior>,
-    /// How many hypotheses to return.
+    /// How many hypotheses to return (1 to [`MAX_TOP_K`]).
     pub top_k: usize,
     /// Non-maximum suppression: hypotheses are at least this far apart, metres.
     pub nms_distance: f64,
@@ -220,8 +225,8 @@ impl LocatorConfig {
                 self.threshold
             ));
         }
-        if self.top_k == 0 {
-            return bad("top_k = 0, expected at least 1".into());
+        if self.top_k == 0 || self.top_k > MAX_TOP_K {
+            return bad(format!("top_k = {}, expected 1 to {MAX_TOP_K}", self.top_k));
         }
         if !(self.nms_distance.is_finite() && self.nms_distance >= 0.0) {
             return bad(format!(

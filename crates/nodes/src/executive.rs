@@ -105,6 +105,8 @@ pub struct ExecutiveConfig {
     /// centre moved towards each finger ([`recentred_grasps`]), before and
     /// besides the `retries`: 0 to [`MAX_RECENTRE_TRIES`].
     pub recentre_tries: usize,
+    /// Hypotheses asked of the locator per look, best first; the planner
+    /// takes the first it can reach (1 to `locate::MAX_TOP_K`).
     pub max_hypotheses: i32,
     /// Which of the locator's hypotheses the planner gets first.
     pub choice: GraspChoice,
@@ -575,6 +577,13 @@ impl<'a> Executive<'a> {
                     "grip force {f} N, expected a finite force > 0"
                 )));
             }
+        }
+        if !(1..=locate::MAX_TOP_K as i32).contains(&cfg.max_hypotheses) {
+            return Err(ExecutiveError::Config(format!(
+                "max_hypotheses {}, expected 1 to {}",
+                cfg.max_hypotheses,
+                locate::MAX_TOP_K
+            )));
         }
         let camera = match &cfg.camera {
             Some(c) => c.clone(),
@@ -2593,6 +2602,34 @@ mod tests {
             .expect("refused");
             assert!(err.to_string().contains("grip force"), "{err}");
         }
+    }
+
+    /// The locator refuses more than `locate::MAX_TOP_K` hypotheses, and
+    /// none would leave nothing to plan: the executive says so at start.
+    #[test]
+    fn a_hypothesis_count_the_locator_would_refuse_is_refused_at_start() {
+        let lcm = Lcm::new("memq://").unwrap();
+        for bad in [0, -3, locate::MAX_TOP_K as i32 + 1] {
+            let err = Executive::new(
+                &lcm,
+                ExecutiveConfig {
+                    max_hypotheses: bad,
+                    ..ExecutiveConfig::default()
+                },
+            )
+            .err()
+            .expect("refused");
+            let e = err.to_string();
+            assert!(
+                e.contains("max_hypotheses") && e.contains(&bad.to_string()),
+                "{e}"
+            );
+        }
+        let most = ExecutiveConfig {
+            max_hypotheses: locate::MAX_TOP_K as i32,
+            ..ExecutiveConfig::default()
+        };
+        assert!(Executive::new(&lcm, most).is_ok());
     }
 
     #[test]

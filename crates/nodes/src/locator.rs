@@ -260,6 +260,16 @@ pub fn locate_request(
             g.max[2] = top;
         }
     }
+    if req.max_hypotheses > locate::MAX_TOP_K as i32 {
+        return Err(LocateRequestError::BadRequest {
+            request_id,
+            reason: format!(
+                "max_hypotheses {}, expected at most {} (0 for the locator's default)",
+                req.max_hypotheses,
+                locate::MAX_TOP_K
+            ),
+        });
+    }
     if req.max_hypotheses > 0 {
         lc.top_k = req.max_hypotheses as usize;
     }

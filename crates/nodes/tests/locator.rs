@@ -132,6 +132,29 @@ fn three_views_of_a_point_locate_it_within_a_cell() {
     assert!(e.to_string().contains("stair9"), "{e}");
 }
 
+/// `max_hypotheses` comes off the bus: an absurd count is an error naming
+/// the field and its range, not an allocation that aborts the node.
+#[test]
+fn an_absurd_hypothesis_count_is_refused_not_allocated() {
+    let cfg = LocatorNodeConfig::default();
+    let msgs: Vec<_> = (0..3).map(|k| candidates(k, 100 + k as i64)).collect();
+    let images: Vec<_> = msgs.iter().map(Ok).collect();
+    for n in [i32::MAX, locate::MAX_TOP_K as i32 + 1] {
+        let mut r = request(10, &[100, 101, 102]);
+        r.max_hypotheses = n;
+        let e = locate_request(&cfg, &r, &images).unwrap_err().to_string();
+        assert!(
+            e.contains("max_hypotheses") && e.contains(&n.to_string()),
+            "{e}"
+        );
+    }
+    // The largest allowed count is served.
+    let mut r = request(11, &[100, 101, 102]);
+    r.max_hypotheses = locate::MAX_TOP_K as i32;
+    let out = locate_request(&cfg, &r, &images).unwrap();
+    assert!(out.num_hypotheses >= 1);
+}
+
 #[test]
 fn a_camera_low_over_the_table_lowers_the_grid_top_instead_of_failing() {
     // 0.25 m up is inside the robot's grid (table top + 0.3 m).
