@@ -10,6 +10,8 @@
 //! * [`view`]: the cameras and snapshots, rendered with `crates/render`.
 //! * [`node`]: the LCM process loop (subscriptions, publication rates,
 //!   pacing, fault injection).
+//! * [`dataset`]: labelled training images of dishwasher racks from the
+//!   robots' cameras (Sec. 6.3), written as a `stair synth` dataset.
 //! * [`pick`]: scripted grasps from the objects' grasp labels and the
 //!   paper's success test (lift ~0.3 m, hold 30 s, measure slip).
 //!
@@ -17,6 +19,7 @@
 
 pub mod arm;
 pub mod convert;
+pub mod dataset;
 pub mod node;
 pub mod pick;
 pub mod sim;

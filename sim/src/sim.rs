@@ -301,6 +301,40 @@ impl Sim {
         }
     }
 
+    /// Puts the arm at `q` at once, at rest, commanded to stay there: a
+    /// view from a viewpoint without the drive there (the rack training
+    /// images, `crate::dataset`). The gripper keeps its goal.
+    pub fn place_arm(&mut self, q: &[f64]) -> Result<(), SimError> {
+        if q.len() != self.robot.dof() || q.iter().any(|v| !v.is_finite()) {
+            return Err(SimError::BadOption(format!(
+                "arm configuration {q:?}, expected {} finite joint angles",
+                self.robot.dof()
+            )));
+        }
+        let opening = 2.0 * self.gripper.target;
+        let p = &mut self.world.physics;
+        self.world
+            .arm
+            .set_configuration(q, opening, &mut p.bodies, &mut p.multibodies);
+        // Colliders follow their bodies only in a step (forward kinematics
+        // does not mark the links as moved); the renderer draws the arm
+        // from its colliders.
+        let arm = &self.world.arm;
+        let links = arm.links.iter().chain(arm.fingers.iter().map(|f| &f.body));
+        for &h in links {
+            let Some(b) = p.bodies.get(h) else { continue };
+            for &c in b.colliders() {
+                if let Some(col) = p.colliders.get_mut(c) {
+                    if let Some(local) = col.position_wrt_parent().copied() {
+                        col.set_position(b.position() * local);
+                    }
+                }
+            }
+        }
+        self.command = (q.to_vec(), vec![0.0; q.len()]);
+        Ok(())
+    }
+
     pub fn joint_positions(&self) -> Vec<f64> {
         self.world.arm.positions(&self.world.physics.multibodies)
     }

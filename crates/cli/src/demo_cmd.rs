@@ -224,9 +224,11 @@ pub struct DemoArgs {
     /// Seconds of simulated time the lifted object must stay in the hand.
     #[arg(long, default_value_t = 30.0)]
     hold: f64,
-    /// Grasp model for the detector.
-    #[arg(long, default_value = "config/models/default.json")]
-    model: PathBuf,
+    /// Grasp model for the detector (default: `config/models/default.json`;
+    /// in the dishwasher, `config/models/dishwasher.json`, trained also on
+    /// rack images as Sec. 6.3's was).
+    #[arg(long)]
+    model: Option<PathBuf>,
     /// Wall-clock seconds a pick may take before it counts as timed out.
     #[arg(long, default_value_t = 300.0)]
     pick_timeout: f64,
@@ -249,6 +251,17 @@ pub struct DemoArgs {
 }
 
 impl DemoArgs {
+    /// The detector's model: `--model`, or the scene's default.
+    fn model(&self) -> PathBuf {
+        self.model.clone().unwrap_or_else(|| {
+            PathBuf::from(if self.scene == "dishwasher" {
+                DISHWASHER_MODEL
+            } else {
+                DEFAULT_MODEL
+            })
+        })
+    }
+
     fn to_argv(&self) -> Vec<String> {
         let mut v = vec![
             "demo".to_string(),
@@ -264,11 +277,12 @@ impl DemoArgs {
             self.out.display().to_string(),
             "--hold".into(),
             self.hold.to_string(),
-            "--model".into(),
-            self.model.display().to_string(),
             "--pick-timeout".into(),
             self.pick_timeout.to_string(),
         ];
+        if let Some(m) = &self.model {
+            v.extend(["--model".into(), m.display().to_string()]);
+        }
         if let Some(o) = &self.object {
             v.push("--object".into());
             v.push(o.clone());
@@ -314,6 +328,12 @@ impl DemoArgs {
 /// seeds 200 and 300, 15 picked 4 of 24 on STAIR 2 (1 with five) and 5
 /// of 24 on STAIR 1 (4).
 const DISHWASHER_HYPOTHESES: usize = 15;
+
+/// The general and class-specific models of the table scenes.
+const DEFAULT_MODEL: &str = "config/models/default.json";
+/// The model for racks: the table scenes plus rack images (Sec. 6.3),
+/// `config/models/README.md` says how it is made.
+const DISHWASHER_MODEL: &str = "config/models/dishwasher.json";
 
 /// Ground truth messages the demo keeps queued between polls.
 const TRUTH_QUEUE: usize = 4096;
@@ -788,10 +808,11 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     if let Some(n) = args.max_hypotheses {
         check_max_hypotheses(n)?;
     }
-    if !args.model.exists() {
+    let model = args.model();
+    if !model.exists() {
         bail!(
             "the grasp model {} does not exist (run from the repository root, or pass --model)",
-            args.model.display()
+            model.display()
         );
     }
     let robot = Robot::load(&args.robot)?;
@@ -853,7 +874,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             "node".into(),
             "detector".into(),
             "--model".into(),
-            args.model.display().to_string(),
+            args.model().display().to_string(),
             "--image-channel".into(),
             camera.channel.clone(),
             "--candidates-channel".into(),

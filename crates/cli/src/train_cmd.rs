@@ -3,14 +3,15 @@
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use synth::ImageRecord;
 
 #[derive(clap::Args)]
 pub struct TrainArgs {
-    /// A `stair synth` output directory.
-    #[arg(long)]
-    data: PathBuf,
+    /// A `stair synth` output directory; repeat it to train on several sets
+    /// as one (the table scenes and rack images for the dishwasher, Sec. 6.3).
+    #[arg(long, required = true)]
+    data: Vec<PathBuf>,
     /// Where to write the model (JSON; written atomically).
     #[arg(long)]
     out: PathBuf,
@@ -141,11 +142,21 @@ fn extractor() -> vision::FeatureExtractor {
     vision::FeatureExtractor::new(detector::DEFAULT_PATCH).expect("the default patch size is valid")
 }
 
+/// The directories, for messages.
+fn data_dirs(dirs: &[PathBuf]) -> String {
+    dirs.iter()
+        .map(|d| d.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 pub fn train(args: &TrainArgs) -> Result<()> {
     if !(0.0..1.0).contains(&args.holdout) {
         bail!("--holdout {} must be in [0, 1)", args.holdout);
     }
-    let manifest = detector::read_manifest(&args.data)?;
+    let manifest = detector::read_datasets(&args.data)?;
+    // `read_datasets` joined each image's name to its set's directory.
+    let root = Path::new("");
     let (mut fit, mut held): (Vec<ImageRecord>, Vec<ImageRecord>) = (Vec::new(), Vec::new());
     for r in &manifest.images {
         // A seeded split, stable under reordering: by each image's own hash.
@@ -163,7 +174,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             bail!(
                 "no training image of the classes {:?} in {}",
                 args.classes,
-                args.data.display()
+                data_dirs(&args.data)
             );
         }
     }
@@ -171,7 +182,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     let total = fit.len();
     eprintln!("computing features of {total} images ...");
     let rows = detector::training_rows(
-        &args.data,
+        root,
         &fit,
         detector::DEFAULT_PATCH,
         args.negatives_per_image,
@@ -227,7 +238,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             logistic: cfg.params.logistic.clone(),
             seed: args.seed,
         };
-        fit_context_stages(args, &fit, &mut models, &params, start)?;
+        fit_context_stages(root, &fit, &mut models, &params, start)?;
         models.training.context = Some(params);
     }
     models
@@ -243,11 +254,11 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         return Ok(());
     }
     println!("held-out: {} images, the general model", held.len());
-    let scores = detector::score(&args.data, &held, detector::DEFAULT_PATCH, &models, false)?;
+    let scores = detector::score(root, &held, detector::DEFAULT_PATCH, &models, false)?;
     print_metrics(&scores)?;
     if args.per_class {
         println!("held-out: each image's class-specific model");
-        let scores = detector::score(&args.data, &held, detector::DEFAULT_PATCH, &models, true)?;
+        let scores = detector::score(root, &held, detector::DEFAULT_PATCH, &models, true)?;
         print_metrics(&scores)?;
     }
     Ok(())
@@ -256,7 +267,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
 /// Fits the context stage of the general model on its maps of the training
 /// images, and with `--per-class` each class model's on its class's images.
 fn fit_context_stages(
-    args: &TrainArgs,
+    root: &Path,
     fit: &[ImageRecord],
     models: &mut learn::ModelSet,
     params: &learn::ContextParams,
@@ -271,7 +282,7 @@ fn fit_context_stages(
     let per_class = !models.per_class.is_empty();
     eprintln!("fitting the context stages on the first stage's maps ...");
     let images = detector::context_images(
-        &args.data,
+        root,
         fit,
         detector::DEFAULT_PATCH,
         models,

@@ -57,6 +57,40 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest, DetectError> {
     })
 }
 
+/// Several datasets read as one (a table set and rack images, Sec. 6.3):
+/// each record's image path is joined to its directory, so the images are
+/// found from the working directory (read them with the root `""`), and
+/// the indices of each set follow the previous set's, so that every image
+/// keeps its own split and sampling streams. The hash is the sets' hashes
+/// joined by `+` (one set: its own hash, so a model trained on it alone
+/// is as before).
+pub fn read_datasets(dirs: &[PathBuf]) -> Result<Manifest, DetectError> {
+    let Some((first, rest)) = dirs.split_first() else {
+        return Err(DetectError::Dataset {
+            path: PathBuf::new(),
+            reason: "no dataset directory given, expected at least one".into(),
+        });
+    };
+    let relocate = |dir: &Path, m: &mut Manifest, offset: usize| {
+        for r in &mut m.images {
+            r.index += offset;
+            for name in [&mut r.image, &mut r.depth, &mut r.ids] {
+                *name = dir.join(&*name).display().to_string();
+            }
+        }
+    };
+    let mut merged = read_manifest(first)?;
+    relocate(first, &mut merged, 0);
+    for dir in rest {
+        let mut m = read_manifest(dir)?;
+        let offset = merged.images.iter().map(|r| r.index + 1).max().unwrap_or(0);
+        relocate(dir, &mut m, offset);
+        merged.hash = format!("{}+{}", merged.hash, m.hash);
+        merged.images.extend(m.images);
+    }
+    Ok(merged)
+}
+
 /// Per patch of `grid`: positive?, and the angle target (NaN if none).
 pub fn patch_labels(record: &ImageRecord, grid: &PatchGrid) -> (Vec<bool>, Vec<f64>) {
     let n = grid.len();

@@ -46,6 +46,8 @@ fn a_model_trained_on_a_tiny_dataset_scores_every_patch() {
         width: 96,
         height: 72,
         classes: training_classes(),
+        scene: None,
+        robot: None,
     };
     let manifest = generate(dir.path(), &params, |_| {}).unwrap();
     let rows = detector::training_rows(
@@ -154,4 +156,50 @@ fn a_model_trained_on_a_tiny_dataset_scores_every_patch() {
     assert!(m2.roc_auc > 0.8, "{m2:?}");
     let d2 = detector::detect(&mut ex, &staged, None, &img, 0.1).unwrap();
     assert_ne!(d2.map, d.map);
+}
+
+/// `stair train --data A --data B`: the sets read as one, each image found
+/// from the working directory and numbered after the previous set's; one
+/// set alone keeps its hash, so a model trained on it is as before.
+#[test]
+fn several_datasets_read_as_one() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let params = |count, seed| Parameters {
+        count,
+        seed,
+        width: 96,
+        height: 72,
+        classes: training_classes(),
+        scene: None,
+        robot: None,
+    };
+    let ma = generate(a.path(), &params(3, 1), |_| {}).unwrap();
+    let mb = generate(b.path(), &params(2, 2), |_| {}).unwrap();
+    let dirs = [a.path().to_path_buf(), b.path().to_path_buf()];
+    let one = detector::read_datasets(&dirs[..1]).unwrap();
+    assert_eq!(one.hash, ma.hash);
+    let both = detector::read_datasets(&dirs).unwrap();
+    assert_eq!(both.hash, format!("{}+{}", ma.hash, mb.hash));
+    let indices: Vec<usize> = both.images.iter().map(|r| r.index).collect();
+    assert_eq!(indices, vec![0, 1, 2, 3, 4]);
+    for (r, original) in both.images.iter().zip(ma.images.iter().chain(&mb.images)) {
+        assert!(std::path::Path::new(&r.image).is_file(), "{}", r.image);
+        assert!(r.image.ends_with(&original.image));
+        assert_eq!(r.labels, original.labels);
+    }
+    // Features read from the merged records are the sets' own.
+    let rows = detector::training_rows(
+        std::path::Path::new(""),
+        &both.images[3..],
+        detector::DEFAULT_PATCH,
+        3,
+        0,
+        |_| {},
+    )
+    .unwrap();
+    assert!(!rows.labels.is_empty());
+    let err = detector::read_datasets(&[]).unwrap_err();
+    assert!(err.to_string().contains("no dataset directory"), "{err}");
+    let missing = [a.path().join("nothing-here")];
+    assert!(detector::read_datasets(&missing).is_err());
 }

@@ -574,34 +574,46 @@ impl LabelledScene {
         &self,
         cam: &PinholeCamera,
     ) -> Result<Vec<ImageLabel>, render::RenderError> {
-        let prepared = render::PreparedScene::new(&self.scene)?;
-        Ok(self
-            .grasps
-            .iter()
-            .enumerate()
-            .map(|(index, g)| {
-                let c = g.centre();
-                let depth = cam.to_camera(&c).z;
-                let proj =
-                    |p: &Point3<f64>| cam.project(p).unwrap_or(Point2::new(f64::NAN, f64::NAN));
-                let (angle, angle_reliable) = image_angle(cam, g);
-                let visibility = match cam.project(&c) {
-                    None => Visibility::BehindCamera,
-                    Some(px) if !cam.contains(&px) => Visibility::OutOfImage,
-                    Some(_) => label_visibility(&prepared, cam, g),
-                };
-                ImageLabel {
-                    index,
-                    centre: proj(&c),
-                    ends: [proj(&g.a), proj(&g.b)],
-                    depth,
-                    visibility,
-                    angle,
-                    angle_reliable,
-                }
-            })
-            .collect())
+        let grasps: Vec<(u32, GraspLabel)> =
+            self.grasps.iter().map(|g| (OBJECT_ID, g.clone())).collect();
+        labels_in_view(&self.scene, cam, &grasps)
     }
+}
+
+/// Grasp labels of any objects of `scene` (each with the id its object has
+/// there, placed in the base frame) as `cam` sees them: a label is visible
+/// when the ray to it first meets something opaque within its own object's
+/// grasp region (see [`Visibility`]). [`ImageLabel::index`] indexes `grasps`.
+pub fn labels_in_view(
+    scene: &Scene,
+    cam: &PinholeCamera,
+    grasps: &[(u32, GraspLabel)],
+) -> Result<Vec<ImageLabel>, render::RenderError> {
+    let prepared = render::PreparedScene::new(scene)?;
+    Ok(grasps
+        .iter()
+        .enumerate()
+        .map(|(index, (object_id, g))| {
+            let c = g.centre();
+            let depth = cam.to_camera(&c).z;
+            let proj = |p: &Point3<f64>| cam.project(p).unwrap_or(Point2::new(f64::NAN, f64::NAN));
+            let (angle, angle_reliable) = image_angle(cam, g);
+            let visibility = match cam.project(&c) {
+                None => Visibility::BehindCamera,
+                Some(px) if !cam.contains(&px) => Visibility::OutOfImage,
+                Some(_) => label_visibility(&prepared, cam, *object_id, g),
+            };
+            ImageLabel {
+                index,
+                centre: proj(&c),
+                ends: [proj(&g.a), proj(&g.b)],
+                depth,
+                visibility,
+                angle,
+                angle_reliable,
+            }
+        })
+        .collect())
 }
 
 /// Distance from `p` to the segment a-b.
@@ -618,6 +630,7 @@ fn segment_distance(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
 fn label_visibility(
     prepared: &render::PreparedScene<'_>,
     cam: &PinholeCamera,
+    object_id: u32,
     g: &GraspLabel,
 ) -> Visibility {
     let c = g.centre();
@@ -631,7 +644,7 @@ fn label_visibility(
     };
     let reach = g.radius + GRASP_MARGIN;
     for hit in prepared.cast_through(&ray, 16) {
-        if hit.object_id == OBJECT_ID && segment_distance(&hit.point, &g.a, &g.b) <= reach {
+        if hit.object_id == object_id && segment_distance(&hit.point, &g.a, &g.b) <= reach {
             return Visibility::Visible;
         }
         if hit.distance > to.norm() {

@@ -40,6 +40,10 @@ pub enum SynthError {
         index: usize,
         source: objects::scene::SceneError,
     },
+    /// An image rendered by another source than the table scenes (the
+    /// simulator's racks, `sim::dataset`) failed.
+    #[error("image {index}: {message}")]
+    Source { index: usize, message: String },
     #[error("{path}: {source}")]
     Json {
         path: PathBuf,
@@ -55,10 +59,19 @@ pub struct Parameters {
     pub width: u32,
     pub height: u32,
     pub classes: Vec<String>,
+    /// Where the images come from: `None` for the random table scenes of
+    /// Sec. 3.2 ([`generate`]); `dishwasher` for racks rendered from a
+    /// robot's cameras by the simulator (`sim::dataset`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene: Option<String>,
+    /// The robot whose cameras see a `scene` (`stair1`, `stair2`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot: Option<String>,
 }
 
 impl Parameters {
-    fn validate(&self) -> Result<Vec<ObjectClass>, SynthError> {
+    /// The classes, checked with the counts and the size.
+    pub fn validate(&self) -> Result<Vec<ObjectClass>, SynthError> {
         let bad = |m: String| Err(SynthError::BadParameters(m));
         if self.count == 0 {
             return bad("count is 0, expected at least one image".into());
@@ -108,6 +121,25 @@ pub struct Label {
     pub angle_reliable: bool,
     /// The grasp point in the robot base frame, metres.
     pub base: [f64; 3],
+}
+
+impl Label {
+    /// `image` (how an image sees `grasp`, a label placed in the base frame).
+    pub fn new(image: &objects::scene::ImageLabel, grasp: &objects::GraspLabel) -> Label {
+        Label {
+            u: image.centre.x,
+            v: image.centre.y,
+            ends: [
+                [image.ends[0].x, image.ends[0].y],
+                [image.ends[1].x, image.ends[1].y],
+            ],
+            depth: image.depth,
+            visible: image.visibility == Visibility::Visible,
+            angle: image.angle,
+            angle_reliable: image.angle_reliable,
+            base: nalgebra_mid(&grasp.a, &grasp.b),
+        }
+    }
 }
 
 /// The label file of one image.
@@ -171,13 +203,44 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
 
 const PARAMS_FILE: &str = "parameters.json";
 
-/// Renders the dataset into `dir`, resuming an interrupted run.
+/// Renders the table-scene dataset (Sec. 3.2) into `dir`, resuming an
+/// interrupted run.
 pub fn generate(
     dir: &Path,
     params: &Parameters,
-    mut progress: impl FnMut(Progress) + Send,
+    progress: impl FnMut(Progress) + Send,
 ) -> Result<Manifest, SynthError> {
     let classes = params.validate()?;
+    if let Some(scene) = &params.scene {
+        return Err(SynthError::BadParameters(format!(
+            "scene {scene:?} is rendered by the simulator (sim::dataset); \
+             these are the table scenes, expected no scene"
+        )));
+    }
+    let scene_opts = SceneOptions {
+        width: params.width,
+        height: params.height,
+        ..SceneOptions::default()
+    };
+    generate_with(
+        dir,
+        params,
+        |index| render_one(dir, index, params, &classes, &scene_opts),
+        progress,
+    )
+}
+
+/// Writes the dataset `params` describes into `dir` with `render_image`,
+/// which renders image `index` into `dir` and returns its record (a
+/// function of `params` and `index` alone); images already there from an
+/// interrupted run with the same parameters are kept.
+pub fn generate_with(
+    dir: &Path,
+    params: &Parameters,
+    render_image: impl Fn(usize) -> Result<ImageRecord, SynthError> + Sync,
+    mut progress: impl FnMut(Progress) + Send,
+) -> Result<Manifest, SynthError> {
+    params.validate()?;
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let params_path = dir.join(PARAMS_FILE);
     let wanted = serde_json::to_string_pretty(params).expect("parameters serialise");
@@ -194,11 +257,6 @@ pub fn generate(
         }
         Err(e) => return Err(io(&params_path)(e)),
     }
-    let scene_opts = SceneOptions {
-        width: params.width,
-        height: params.height,
-        ..SceneOptions::default()
-    };
     let label_path = |i: usize| dir.join(format!("{i:06}.json"));
     let todo: Vec<usize> = (0..params.count)
         .filter(|&i| !label_path(i).is_file())
@@ -211,7 +269,7 @@ pub fn generate(
     // scene serially); every image depends only on its own seed.
     todo.par_iter()
         .try_for_each(|&i| -> Result<(), SynthError> {
-            let record = render_one(dir, i, params, &classes, &scene_opts)?;
+            let record = render_image(i)?;
             let json = serde_json::to_vec_pretty(&record).expect("records serialise");
             write_atomic(&label_path(i), &json)?;
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
@@ -255,20 +313,7 @@ fn render_one(
     let labels = sample
         .labels
         .iter()
-        .map(|l| {
-            let g = &sample.scene.grasps[l.index];
-            let mid = nalgebra_mid(&g.a, &g.b);
-            Label {
-                u: l.centre.x,
-                v: l.centre.y,
-                ends: [[l.ends[0].x, l.ends[0].y], [l.ends[1].x, l.ends[1].y]],
-                depth: l.depth,
-                visible: l.visibility == Visibility::Visible,
-                angle: l.angle,
-                angle_reliable: l.angle_reliable,
-                base: mid,
-            }
-        })
+        .map(|l| Label::new(l, &sample.scene.grasps[l.index]))
         .collect();
     let class = sample
         .scene

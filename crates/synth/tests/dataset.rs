@@ -11,6 +11,8 @@ fn params(count: usize, seed: u64) -> Parameters {
         width: 96,
         height: 72,
         classes: training_classes(),
+        scene: None,
+        robot: None,
     }
 }
 
