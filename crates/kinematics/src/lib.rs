@@ -230,6 +230,30 @@ impl Robot {
         Ok(())
     }
 
+    /// `q` with each joint that reads at most `slack` past a limit put on
+    /// that limit (a position-controlled arm stopped at a limit settles a
+    /// hair beyond it, and an encoder reads it so; see
+    /// [`LIMIT_READING_SLACK`]); a joint farther out is
+    /// [`KinematicsError::OutsideLimits`], as in [`Self::check_limits`].
+    pub fn clamp_to_limits(&self, q: &[f64], slack: f64) -> Result<Vec<f64>, KinematicsError> {
+        self.check_shape(q)?;
+        let clamped: Vec<f64> = q
+            .iter()
+            .zip(&self.config.joints)
+            .map(|(&v, j)| {
+                if (j.lower - slack..j.lower).contains(&v) {
+                    j.lower
+                } else if v > j.upper && v <= j.upper + slack {
+                    j.upper
+                } else {
+                    v
+                }
+            })
+            .collect();
+        self.check_limits(&clamped)?;
+        Ok(clamped)
+    }
+
     /// All frames in the base frame: index 0 is the base frame itself,
     /// index i (1..=dof) the frame after DH row i.
     pub fn frames(&self, q: &[f64]) -> Result<Vec<Isometry3<f64>>, KinematicsError> {
@@ -450,6 +474,14 @@ pub struct HandBox {
 /// Thickness of the palm plate behind the fingers, metres (the planner's
 /// hand model and the simulator's hand share it).
 pub const PALM_THICKNESS: f64 = 0.012;
+
+/// How far past a joint limit a measured position may read and still be
+/// taken as at the limit, radians ([`Robot::clamp_to_limits`]): the
+/// simulated WAM, having put a mug away at its shoulder's -2.8 rad limit,
+/// read just past it, and every later plan and lead-in from there was
+/// refused. Well inside the drivers' 0.1 rad start tolerance, so a motion
+/// that starts on the limit is accepted from where the arm reads.
+pub const LIMIT_READING_SLACK: f64 = 0.01;
 
 impl Robot {
     /// The hand's boxes at a finger opening (inner faces `opening` apart,

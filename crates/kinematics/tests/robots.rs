@@ -205,6 +205,24 @@ fn bad_joint_vectors_name_the_joint() {
         "{err}"
     );
     assert!(robot.check_limits(&[0.0, 0.5, 0.0, 0.0, 0.0]).is_ok());
+    let shoulder = &robot.config().joints[1];
+    let (lo, hi) = (shoulder.lower, shoulder.upper);
+    let q = robot
+        .clamp_to_limits(&[0.0, hi + 0.004, 0.3, 0.0, 0.0], 0.01)
+        .unwrap();
+    assert_eq!(q, [0.0, hi, 0.3, 0.0, 0.0]);
+    let q = robot
+        .clamp_to_limits(&[0.0, lo - 0.004, 0.3, 0.0, 0.0], 0.01)
+        .unwrap();
+    assert_eq!(q[1], lo);
+    let err = robot
+        .clamp_to_limits(&[0.0, hi + 0.02, 0.3, 0.0, 0.0], 0.01)
+        .unwrap_err();
+    assert!(
+        matches!(err, KinematicsError::OutsideLimits { joint: 1, .. }),
+        "{err}"
+    );
+    assert!(robot.clamp_to_limits(&[0.0; 4], 0.01).is_err());
 }
 
 fn parse_err(text: &str) -> String {

@@ -566,7 +566,13 @@ pub struct Executive<'a> {
     /// What the way to the put-away pose is checked against: the scene's
     /// obstacles when known, else the table.
     put_away_world: planner::CollisionWorld,
+    /// Grasp points tried by the picks since the last success, which all
+    /// failed (at most [`MAX_REMEMBERED_FAILURES`], the newest kept).
+    failed_before: Vec<[f64; 3]>,
 }
+
+/// How many failed grasp points the executive keeps across picks.
+pub const MAX_REMEMBERED_FAILURES: usize = 32;
 
 impl<'a> Executive<'a> {
     pub fn new(lcm: &'a Lcm, cfg: ExecutiveConfig) -> Result<Self, ExecutiveError> {
@@ -646,6 +652,7 @@ impl<'a> Executive<'a> {
             obstacles,
             put_away,
             put_away_world: obstacles_or_table,
+            failed_before: Vec::new(),
         })
     }
 
@@ -788,6 +795,12 @@ impl<'a> Executive<'a> {
             .refresh_status(self.cfg.status_timeout)?
             .positions
             .clone();
+        // An arm stopped at a limit reads a hair past it; a lead-in point
+        // there would be refused by the driver as outside the limits.
+        let now = self
+            .robot
+            .clamp_to_limits(&now, kinematics::LIMIT_READING_SLACK)
+            .unwrap_or(now);
         if let Some(first) = t.points.first().cloned() {
             if first.positions.len() != now.len() {
                 return Err(fail(
@@ -982,6 +995,11 @@ impl<'a> Executive<'a> {
             .refresh_status(self.cfg.status_timeout)?
             .positions
             .clone();
+        // From a limit the arm reads a hair past (see `publish_trajectory`).
+        let start = self
+            .robot
+            .clamp_to_limits(&start, kinematics::LIMIT_READING_SLACK)
+            .unwrap_or(start);
         let traj = planner::Trajectory::from_path(&self.robot, &[start, goal.to_vec()], 0.05, 0.5)
             .map_err(|e| {
                 fail(
@@ -1446,6 +1464,17 @@ impl<'a> Executive<'a> {
         self.ordered(fresh)
     }
 
+    /// Keeps `point` among the failed grasps until a pick succeeds (it is
+    /// recorded when tried; a success forgets them all).
+    fn remember_failure(&mut self, point: [f64; 3]) {
+        self.failed_before.push(point);
+        let over = self
+            .failed_before
+            .len()
+            .saturating_sub(MAX_REMEMBERED_FAILURES);
+        self.failed_before.drain(..over);
+    }
+
     fn pick(
         &mut self,
         request: &pick_request_t,
@@ -1462,6 +1491,12 @@ impl<'a> Executive<'a> {
             ));
         }
         let status = self.refresh_status(self.cfg.status_timeout)?.clone();
+        if status.plan_id == 0 {
+            // The driver has run no plan since it started: a new simulator
+            // (the demo's next trial) or a restarted arm, so not the scene
+            // those grasps failed in.
+            self.failed_before.clear();
+        }
         if status.state == arm_status_t::STATE_FAULT {
             return Err(fail(
                 pick_result_t::OUTCOME_FAULT,
@@ -1476,9 +1511,12 @@ impl<'a> Executive<'a> {
                 format!("the locator found no grasp point in {} views", views.len()),
             ));
         }
-        let mut remaining = self.ordered(hypotheses)?;
+        // A failed pick leaves the scene as it was, mostly, and the next
+        // request would try the same grasps again (a rack's picks after a
+        // miss, Sec. 6.3): those go last, unless nothing else is left.
+        let mut remaining = prefer_untried(self.ordered(hypotheses)?, &self.failed_before);
         let mut last_failure: Option<StepFailure> = None;
-        let mut tried: Vec<[f64; 3]> = Vec::new();
+        let mut tried: Vec<[f64; 3]> = self.failed_before.clone();
         // Grasps of the same object still to try before looking again, and
         // what they follow (meaningless while there are none).
         let mut followups: Vec<grasp_hypothesis_t> = Vec::new();
@@ -1532,6 +1570,7 @@ impl<'a> Executive<'a> {
             }
             *grasp = plan.grasp.clone();
             tried.push(plan.grasp.position);
+            self.remember_failure(plan.grasp.position);
             // Rise only a little if a grasp of this object follows a landing.
             let short_lift = if followup == Some(Followup::Landing) {
                 followups.len() > 1
@@ -1539,7 +1578,10 @@ impl<'a> Executive<'a> {
                 self.cfg.recentre_tries > 0
             };
             match self.execute(&plan, short_lift) {
-                Ok(o) => return Ok(o),
+                Ok(o) => {
+                    self.failed_before.clear();
+                    return Ok(o);
+                }
                 Err(f) if f.retryable => {
                     let chosen = (plan.chosen.max(0) as usize).min(candidates.len() - 1);
                     let next = match followup {
@@ -1639,6 +1681,28 @@ fn unplanned_outcome(plan: &plan_result_t, last_failure: Option<StepFailure>) ->
 /// non-maximum suppression, a second look at an unmoved object gives the
 /// failed point back.
 const SAME_GRASP_M: f64 = 0.015;
+
+/// `hypotheses` with those within [`SAME_GRASP_M`] of a `failed` point
+/// moved to the end, each part in its order.
+fn prefer_untried(
+    hypotheses: Vec<grasp_hypothesis_t>,
+    failed: &[[f64; 3]],
+) -> Vec<grasp_hypothesis_t> {
+    let fresh = not_tried(hypotheses.clone(), failed);
+    if fresh.len() == hypotheses.len() {
+        return hypotheses;
+    }
+    tracing::info!(
+        "executive: {} of {} hypotheses are grasps that failed in earlier picks; they go last",
+        hypotheses.len() - fresh.len(),
+        hypotheses.len()
+    );
+    let fresh_points: Vec<[f64; 3]> = fresh.iter().map(|h| h.position).collect();
+    let again = hypotheses
+        .into_iter()
+        .filter(|h| !fresh_points.contains(&h.position));
+    fresh.into_iter().chain(again).collect()
+}
 
 /// `hypotheses` without those within [`SAME_GRASP_M`] of a `tried` point,
 /// in their order.
@@ -2218,6 +2282,34 @@ mod tests {
         );
         assert_eq!(positions(not_tried(fresh.clone(), &[])), positions(fresh));
         assert!(not_tried(Vec::new(), &tried).is_empty());
+    }
+
+    /// The next pick after a failed one puts the grasps that failed last,
+    /// and keeps them: with nothing else, they are all there is to try.
+    #[test]
+    fn grasps_that_failed_in_earlier_picks_go_last() {
+        let at = |x: f64, y: f64| grasp_hypothesis_t {
+            position: [x, y, 0.05],
+            ..empty_hypothesis()
+        };
+        let positions = |hs: Vec<grasp_hypothesis_t>| -> Vec<[f64; 2]> {
+            hs.iter().map(|h| [h.position[0], h.position[1]]).collect()
+        };
+        let found = vec![at(0.3, 0.0), at(0.3, 0.005), at(0.25, 0.05), at(0.2, -0.05)];
+        let failed = [[0.3, 0.0, 0.05], [0.2, -0.05, 0.05]];
+        assert_eq!(
+            positions(prefer_untried(found.clone(), &failed)),
+            [[0.25, 0.05], [0.3, 0.0], [0.3, 0.005], [0.2, -0.05]]
+        );
+        assert_eq!(
+            positions(prefer_untried(found.clone(), &[])),
+            positions(found.clone())
+        );
+        let all_failed: Vec<[f64; 3]> = found.iter().map(|h| h.position).collect();
+        assert_eq!(
+            positions(prefer_untried(found.clone(), &all_failed)),
+            positions(found)
+        );
     }
 
     #[test]

@@ -147,8 +147,10 @@ fn answer(req: &plan_request_t, outcome: i8, message: String) -> plan_result_t {
     }
 }
 
-/// The request's checks: the robot, or which field is wrong.
-fn check_request(req: &plan_request_t) -> Result<(Robot, Duration), String> {
+/// The request's checks: the robot and the start to plan from (put on a
+/// limit it reads just past, [`kinematics::LIMIT_READING_SLACK`]), or
+/// which field is wrong.
+fn check_request(req: &plan_request_t) -> Result<(Robot, Duration, Vec<f64>), String> {
     let robot = RobotConfig::builtin(&req.robot)
         .map(Robot::new)
         .map_err(|e| format!("robot: {e}"))?;
@@ -167,8 +169,8 @@ fn check_request(req: &plan_request_t) -> Result<(Robot, Duration), String> {
             req.start_positions[i]
         ));
     }
-    robot
-        .check_limits(&req.start_positions)
+    let start = robot
+        .clamp_to_limits(&req.start_positions, kinematics::LIMIT_READING_SLACK)
         .map_err(|e| format!("start_positions: {e}"))?;
     if req.hypotheses.is_empty() {
         return Err("hypotheses: none given, expected at least one grasp to plan".into());
@@ -200,7 +202,7 @@ fn check_request(req: &plan_request_t) -> Result<(Robot, Duration), String> {
             req.time_limit
         ));
     }
-    Ok((robot, Duration::from_secs_f64(req.time_limit)))
+    Ok((robot, Duration::from_secs_f64(req.time_limit), start))
 }
 
 /// The hand orientation a hypothesis asks for: None when all zeros (only
@@ -226,7 +228,7 @@ const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
 
 /// One request through the planner: the message the node publishes for it.
 pub fn plan_request(planners: &mut Planners, req: &plan_request_t) -> plan_result_t {
-    let (robot, time_limit) = match check_request(req) {
+    let (robot, time_limit, start) = match check_request(req) {
         Ok(x) => x,
         Err(reason) => return answer(req, plan_result_t::OUTCOME_BAD_REQUEST, reason),
     };
@@ -256,8 +258,8 @@ pub fn plan_request(planners: &mut Planners, req: &plan_request_t) -> plan_resul
         let point = Point3::from(h.position);
         // Checked in `check_request`.
         let planned = match given_orientation(h).ok().flatten() {
-            Some(rotation) => planner.plan_pick_oriented(&req.start_positions, &point, &rotation),
-            None => planner.plan_pick(&req.start_positions, &point, h.wrist_angle),
+            Some(rotation) => planner.plan_pick_oriented(&start, &point, &rotation),
+            None => planner.plan_pick(&start, &point, h.wrist_angle),
         };
         match planned {
             Ok(plan) => {

@@ -194,6 +194,31 @@ fn out_of_reach_points_are_unreachable_with_the_reason_per_hypothesis() {
     assert_eq!(out.transit.num_points, 0);
 }
 
+/// An arm stopped at a joint limit reads a hair past it: the planner plans
+/// from the limit (the WAM's start at -2.80003 rad refused every later
+/// plan of a rack), and still refuses a start that is really outside.
+#[test]
+fn a_start_just_past_a_joint_limit_is_planned_from_the_limit() {
+    let mut p = planners();
+    let lower = robot().config().joints[0].lower;
+    let mut req = request(5, &[REACHABLE]);
+    req.start_positions[0] = lower - 0.5 * kinematics::LIMIT_READING_SLACK;
+    let out = plan_request(&mut p, &req);
+    assert_eq!(
+        out.outcome,
+        plan_result_t::OUTCOME_PLANNED,
+        "{}",
+        out.message
+    );
+    let first = &out.transit.points[0].positions;
+    assert_eq!(first[0], lower, "the path starts on the limit");
+    assert!(close(&first[1..], &req.start_positions[1..]));
+    req.start_positions[0] = lower - 2.0 * kinematics::LIMIT_READING_SLACK;
+    let out = plan_request(&mut p, &req);
+    assert_eq!(out.outcome, plan_result_t::OUTCOME_BAD_REQUEST);
+    assert!(out.message.contains("start_positions"), "{}", out.message);
+}
+
 #[test]
 fn malformed_requests_are_bad_requests_naming_the_field() {
     let mut p = planners();
