@@ -329,6 +329,23 @@ impl DemoArgs {
 /// of 24 on STAIR 1 (4).
 const DISHWASHER_HYPOTHESES: usize = 15;
 
+/// The robot's first camera: the one the demo's detector watches.
+pub(crate) fn first_camera(robot: &Robot) -> Result<kinematics::CameraConfig> {
+    robot
+        .config()
+        .cameras
+        .first()
+        .cloned()
+        .with_context(|| format!("robot {} has no camera", robot.name()))
+}
+
+/// Where the demo's executive points the wrist camera: the object's place
+/// on the table, 3 cm up (the rack images look there too).
+pub(crate) fn demo_look_at(robot: &Robot) -> Point3<f64> {
+    let [x, y] = sim::world::default_object_xy(robot);
+    Point3::new(x, y, robot.config().table.top_z + 0.03)
+}
+
 /// The general and class-specific models of the table scenes.
 const DEFAULT_MODEL: &str = "config/models/default.json";
 /// The model for racks: the table scenes plus rack images (Sec. 6.3),
@@ -817,21 +834,13 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     }
     let robot = Robot::load(&args.robot)?;
     check_the_world(&robot, args)?;
-    let camera = robot
-        .config()
-        .cameras
-        .first()
-        .with_context(|| format!("robot {} has no camera", robot.name()))?
-        .clone();
+    let camera = first_camera(&robot)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let object_xy = sim::world::default_object_xy(&robot);
-    let look_at = format!(
-        "{},{},{}",
-        object_xy[0],
-        object_xy[1],
-        robot.config().table.top_z + 0.03
-    );
+    let look_at = {
+        let p = demo_look_at(&robot);
+        format!("{},{},{}", p.x, p.y, p.z)
+    };
     let channels = StackChannels::default();
     let stop = launch::stop_flag();
     // Errors in the children's logs without anyhow's backtraces (panics

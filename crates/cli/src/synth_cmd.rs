@@ -120,19 +120,12 @@ pub fn run(args: &SynthArgs) -> Result<()> {
 /// from a camera fixed to the base.
 fn rack_images(robot: &str) -> Result<sim::dataset::RackImages> {
     let robot = kinematics::Robot::load(robot).with_context(|| format!("--robot {robot}"))?;
-    let camera = robot
-        .config()
-        .cameras
-        .first()
-        .with_context(|| format!("robot {} has no camera", robot.name()))?
-        .clone();
+    let camera = crate::demo_cmd::first_camera(&robot)?;
     let viewpoints = match camera.parent {
         kinematics::CameraParent::Tool => {
-            let [x, y] = sim::world::default_object_xy(&robot);
             let cfg = nodes::executive::ExecutiveConfig {
                 robot: robot.name().to_string(),
-                // The demo's look-at point.
-                look_at: nalgebra::Point3::new(x, y, robot.config().table.top_z + 0.03),
+                look_at: crate::demo_cmd::demo_look_at(&robot),
                 ..Default::default()
             };
             nodes::executive::wrist_viewpoints(&robot, &cfg, &camera.name)?
