@@ -23,7 +23,8 @@ pub use accessibility::{
 };
 pub use grasp::{ApproachKind, GraspPose};
 pub use plan::{
-    clear_of_table, lift_path, lift_trajectory, PickPlan, Planner, PlannerOptions, TABLE_CLEARANCE,
+    clear_of_surfaces, lift_path, lift_trajectory, PickPlan, Planner, PlannerOptions,
+    TABLE_CLEARANCE,
 };
 pub use trajectory::{Trajectory, TrajectoryPoint};
 pub use world::{CollisionWorld, Contact, Obstacle};

@@ -264,18 +264,26 @@ const ROADMAP_GROWTH_LIMIT: Duration = Duration::from_secs(60);
 /// it, metres (the guarded approach stops if they touch it after all).
 pub const TABLE_CLEARANCE: f64 = 0.0005;
 
-/// `pose` moved straight up, if need be, until its lowest fingertip is
-/// `clearance` above the table top. The fingertips reach half a finger
-/// beyond the grasp centre, so a grasp point on a low object (a phone, a
-/// knife lying flat) would put them into the table; raised, the fingers
-/// close on the object's upper part instead. A point below the table top
-/// would need more than half a finger (and the clearance): nothing would be
-/// between the fingers, and the pose is kept as it is for the collision
-/// check to refuse.
-pub fn clear_of_table(robot: &Robot, mut pose: GraspPose, clearance: f64) -> GraspPose {
+/// `pose` moved straight up, if need be, until every fingertip is
+/// `clearance` above what is under it: the table top, or the top of an
+/// obstacle of `world` there (a rack's floor). The fingertips reach half a
+/// finger beyond the grasp centre, so a grasp point on a low object (a
+/// phone, a knife lying flat, a bowl's rim in a rack) would put them into
+/// that surface; raised, the fingers close on the object's upper part
+/// instead. A point that would need more than half a finger (and the
+/// clearance), such as one below the surface, has nothing between the
+/// fingers, and the pose is kept as it is for the collision check to refuse.
+pub fn clear_of_surfaces(
+    robot: &Robot,
+    world: &CollisionWorld,
+    mut pose: GraspPose,
+    clearance: f64,
+) -> GraspPose {
     let rotation = target_rotation(robot, &pose.target);
     let g = &robot.config().gripper;
-    let lowest = robot
+    let table_top = robot.config().table.top_z;
+    let centre = pose.target.position;
+    let raise = robot
         .hand_boxes(g.max_opening)
         .iter()
         .filter(|b| b.is_finger)
@@ -289,15 +297,30 @@ pub fn clear_of_table(robot: &Robot, mut pose: GraspPose, clearance: f64) -> Gra
                 })
             })
         })
-        .map(|corner| (rotation * corner.coords).z + pose.target.position.z)
-        .fold(f64::INFINITY, f64::min);
-    let raise = robot.config().table.top_z + clearance - lowest;
+        .map(|corner| {
+            let at = centre + rotation * corner.coords;
+            // Looking down from the grasp centre's height (or the corner's,
+            // where it is higher) at the corner's place.
+            let from = Point3::new(at.x, at.y, at.z.max(centre.z));
+            // The table's own top, found by the ray to within f32, is the
+            // configured one exactly.
+            let surface = world
+                .surface_below(&from, from.z - table_top + 1.0)
+                .filter(|s| *s > table_top + ABOVE_THE_TABLE_M)
+                .unwrap_or(table_top);
+            surface + clearance - at.z
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
     if raise > 0.0 && raise <= g.finger_length / 2.0 + clearance {
         pose.target.position.z += raise;
         pose.pre_grasp.z += raise;
     }
     pose
 }
+
+/// A surface under a fingertip less than this above the table top is the
+/// table's, metres.
+const ABOVE_THE_TABLE_M: f64 = 1e-4;
 
 /// The tool orientation for a grasp target: z along the approach, the
 /// gripper's closing axis along the requested one.
@@ -683,7 +706,7 @@ impl Planner {
         let mut last_error: Option<PlanError> = None;
         let clearance = self.world.finger_margin() + TABLE_CLEARANCE;
         for pose in poses {
-            let pose = clear_of_table(&self.robot, pose, clearance);
+            let pose = clear_of_surfaces(&self.robot, &self.world, pose, clearance);
             let (q_grasp, opening, clearance) = match self.grasp_configuration(&pose.target, start)
             {
                 Ok(x) => x,

@@ -199,6 +199,19 @@ impl CollisionWorld {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// Height (base frame z) of the first obstacle surface straight below
+    /// `p`, looking down at most `depth` metres; `None` when there is none.
+    /// Hollow: from inside an obstacle the ray finds where it leaves it,
+    /// so a point inside one has no surface above its own height.
+    pub fn surface_below(&self, p: &Point3<f64>, depth: f64) -> Option<f64> {
+        let ray = query::Ray::new(convert::point(p), convert::vector(&-Vector3::z()));
+        self.obstacles
+            .iter()
+            .filter_map(|o| o.shape.cast_ray(&o.parry_pose, &ray, depth as f32, false))
+            .map(|toi| p.z - toi as f64)
+            .reduce(f64::max)
+    }
+
     fn place<'r>(
         &self,
         robot: &'r Robot,

@@ -1,6 +1,7 @@
 //! The planner's user-facing behaviour: collision-free picks for both arms,
 //! trajectories within limits, reasons for failures, reproducible plans.
 
+use std::f64::consts::FRAC_PI_2;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -324,4 +325,73 @@ fn a_new_scene_rebuilds_the_roadmap_and_plans_around_it() {
     assert!(p.roadmap_size() > 0, "a new roadmap in the rack");
     assert_executable(&p, &plan.transit, plan.opening, true);
     assert_executable(&p, &plan.approach, plan.opening, true);
+}
+
+#[test]
+fn a_low_point_in_the_rack_is_raised_until_the_fingertips_clear_its_floor() {
+    // A bowl's rim 3.7 cm above the rack's floor, in the middle slot: the
+    // WAM's fingertips reach 6 cm below the grasp centre.
+    let options = PlannerOptions::default();
+    let mut rack = planner("stair2", "dishwasher", options.clone());
+    let robot = rack.robot().clone();
+    let (x0, y0) = scenes::work_centre(&robot);
+    let top = robot.config().table.top_z;
+    let floor = objects::fixtures::rack_floor(top);
+    let point = Point3::new(x0 + 0.066, y0 + 0.009, floor + 0.037);
+    let g = &robot.config().gripper;
+    assert!(
+        point.z - g.finger_length / 2.0 < floor,
+        "the point needs the raise"
+    );
+    let home = robot.config().driver.home.clone();
+    let plan = rack.plan_pick(&home, &point, FRAC_PI_2).unwrap();
+    assert_eq!(plan.grasp.kind, ApproachKind::Downward);
+    let tool = robot.tool_pose(&plan.q_grasp).unwrap();
+    let clear = rack.world().finger_margin() + planner::TABLE_CLEARANCE;
+    let tips = tool.translation.z - g.finger_length / 2.0;
+    assert!((tool.translation.vector.xy() - point.coords.xy()).norm() < 1e-3);
+    assert!(
+        (tips - (floor + clear)).abs() < 2e-3,
+        "fingertips at {tips}, floor at {floor}"
+    );
+
+    // Over the bare table the same hand pose is high enough as it is.
+    let pose = planner::GraspPose {
+        kind: ApproachKind::Downward,
+        target: kinematics::GraspTarget {
+            position: point,
+            approach: -Vector3::z_axis(),
+            closing: Some(Vector3::x_axis()),
+        },
+        pre_grasp: point + Vector3::z() * options.approach_distance,
+    };
+    let table = CollisionWorld::with_table(&robot, options.margin);
+    let kept = planner::clear_of_surfaces(&robot, &table, pose, clear);
+    assert_eq!(kept, pose);
+    let raised = planner::clear_of_surfaces(&robot, rack.world(), pose, clear);
+    assert!((raised.target.position.z - (floor + clear + g.finger_length / 2.0)).abs() < 2e-3);
+    assert!(
+        (raised.pre_grasp.z - raised.target.position.z - options.approach_distance).abs() < 1e-9
+    );
+}
+
+#[test]
+fn the_surface_below_a_point_is_the_top_of_what_is_under_it() {
+    let robot = Robot::load("stair1").unwrap();
+    let top = robot.config().table.top_z;
+    let mut world = CollisionWorld::with_table(&robot, 0.0);
+    let above = |x: f64, y: f64, z: f64| Point3::new(x, y, top + z);
+    let at = |w: &CollisionWorld, p: Point3<f64>| w.surface_below(&p, 1.0);
+    assert!((at(&world, above(0.3, 0.0, 0.2)).unwrap() - top).abs() < 1e-6);
+    world.add(Obstacle::cuboid(
+        "crate",
+        Isometry3::translation(0.3, 0.0, top + 0.05),
+        Vector3::new(0.05, 0.05, 0.05),
+    ));
+    assert!((at(&world, above(0.3, 0.0, 0.2)).unwrap() - (top + 0.1)).abs() < 1e-6);
+    assert!((at(&world, above(0.3, 0.2, 0.2)).unwrap() - top).abs() < 1e-6);
+    // From inside the crate: nothing above the point's own height.
+    assert!(at(&world, above(0.3, 0.0, 0.05)).unwrap() < top + 0.05);
+    // Looking no deeper than the way down to the crate finds nothing.
+    assert_eq!(world.surface_below(&above(0.3, 0.0, 0.2), 0.05), None);
 }
