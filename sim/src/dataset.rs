@@ -172,6 +172,25 @@ impl RackImages {
         rendered
             .save_pngs(dir, &stem)
             .map_err(|e| fail(format!("writing {}: {e}", dir.display())))?;
+        // A stereo camera's images come with what it measures, as the
+        // simulator publishes it, for the depth features (Sec. 3.3, 6.3).
+        let stereo_depth = match self.camera.stereo {
+            false => None,
+            true => {
+                let name = format!("{stem}.stereo.png");
+                let baseline = self
+                    .camera
+                    .baseline
+                    .unwrap_or(view::DEFAULT_STEREO_BASELINE);
+                let fx = cam.intrinsics().fx;
+                let measured = view::stereo_depth(&scene, &rendered, fx, baseline, image_seed);
+                let (w, h) = self.size();
+                render::DepthImage::from_metres(w, h, measured)
+                    .and_then(|d| d.save_png_mm(&dir.join(&name)))
+                    .map_err(|e| fail(format!("writing {name}: {e}")))?;
+                Some(name)
+            }
+        };
 
         let mut grasps = Vec::new();
         for &i in &items {
@@ -201,6 +220,7 @@ impl RackImages {
             image: format!("{stem}.png"),
             depth: format!("{stem}.depth.png"),
             ids: format!("{stem}.ids.png"),
+            stereo_depth,
             camera: cam.to_lcm().to_json(),
             labels,
         })

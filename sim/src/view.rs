@@ -20,6 +20,9 @@ use crate::convert;
 use crate::world::{ARM_ID, TABLE_ID};
 use crate::{Sim, SimError};
 
+/// A stereo camera's baseline when its config gives none, metres.
+pub const DEFAULT_STEREO_BASELINE: f64 = 0.1;
+
 /// Stereo matching error, pixels of disparity (1 sigma): depth noise grows
 /// with the square of the distance, z² σ / (f b).
 pub const DISPARITY_SIGMA: f64 = 0.15;
@@ -331,7 +334,9 @@ impl CameraCapture {
             scene: scene(sim),
             camera: sim.robot().camera(&cam.name, &q)?,
             name: cam.name.clone(),
-            stereo_baseline: cam.stereo.then(|| cam.baseline.unwrap_or(0.1)),
+            stereo_baseline: cam
+                .stereo
+                .then(|| cam.baseline.unwrap_or(DEFAULT_STEREO_BASELINE)),
             utime: sim.utime(),
             seed: sim.options().world.seed ^ frame.wrapping_mul(0x9e37_79b9_7f4a_7c15),
         })

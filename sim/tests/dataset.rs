@@ -59,6 +59,38 @@ fn rack_images_label_the_items_the_camera_sees() {
     );
     assert!(hidden > 0, "no label hidden in 3 racks");
     assert!(most_items >= 2, "no image shows labels of two items");
+
+    // The stereo camera's measurement comes with each image: the exact
+    // depth where it matches, within its noise, and holes where it fails
+    // (the glass, textureless patches); never depth where nothing is.
+    let robot = Robot::load("stair2").unwrap();
+    let cam = robot.config().cameras.iter().find(|c| c.name == "stereo");
+    let baseline = cam.and_then(|c| c.baseline).unwrap();
+    let (mut matched, mut holes) = (0usize, 0usize);
+    for r in &manifest.images {
+        let fx = r.camera["fx"].as_f64().unwrap();
+        let name = r.stereo_depth.as_ref().expect("a stereo camera's image");
+        let stereo = image::open(dir.path().join(name)).unwrap().to_luma16();
+        let exact = image::open(dir.path().join(&r.depth)).unwrap().to_luma16();
+        for (s, e) in stereo.pixels().zip(exact.pixels()) {
+            let (s, e) = (f64::from(s[0]) / 1000.0, f64::from(e[0]) / 1000.0);
+            match (s > 0.0, e > 0.0) {
+                (true, true) => {
+                    // 5 sigma of z^2 sigma_d / (f b), and the 1 mm steps.
+                    let sigma = e * e * sim::view::DISPARITY_SIGMA / (fx * baseline);
+                    assert!(
+                        (s - e).abs() <= 5.0 * sigma + 1e-3,
+                        "stereo {s} m, exact {e} m"
+                    );
+                    matched += 1;
+                }
+                (false, true) => holes += 1,
+                (true, false) => panic!("stereo depth {s} m where nothing is"),
+                (false, false) => {}
+            }
+        }
+    }
+    assert!(matched > 0 && holes > 0, "{matched} matched, {holes} holes");
 }
 
 #[test]
@@ -86,9 +118,13 @@ fn bad_rack_parameters_are_errors() {
         "{err}"
     );
     let racks = RackImages::new(robot, "wrist", Vec::new()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let record = racks
+        .render(dir.path(), 0, &racks.parameters(1, 0))
+        .unwrap();
+    assert_eq!(record.stereo_depth, None, "a webcam measures no depth");
     let mut params = racks.parameters(1, 0);
     params.width = 100;
-    let dir = tempfile::tempdir().unwrap();
     let err = racks.render(dir.path(), 0, &params).unwrap_err();
     assert!(err.to_string().contains("expected camera wrist's"), "{err}");
     params = racks.parameters(1, 0);

@@ -226,7 +226,8 @@ pub struct DemoArgs {
     hold: f64,
     /// Grasp model for the detector (default: `config/models/default.json`;
     /// in the dishwasher, `config/models/dishwasher.json`, trained also on
-    /// rack images as Sec. 6.3's was).
+    /// rack images as Sec. 6.3's was, and for STAIR 2's stereo camera
+    /// `config/models/dishwasher-stereo.json`, with its depth features).
     #[arg(long)]
     model: Option<PathBuf>,
     /// Wall-clock seconds a pick may take before it counts as timed out.
@@ -254,10 +255,10 @@ impl DemoArgs {
     /// The detector's model: `--model`, or the scene's default.
     fn model(&self) -> PathBuf {
         self.model.clone().unwrap_or_else(|| {
-            PathBuf::from(if self.scene == "dishwasher" {
-                DISHWASHER_MODEL
-            } else {
-                DEFAULT_MODEL
+            PathBuf::from(match (self.scene.as_str(), self.robot.as_str()) {
+                ("dishwasher", "stair2") => DISHWASHER_STEREO_MODEL,
+                ("dishwasher", _) => DISHWASHER_MODEL,
+                _ => DEFAULT_MODEL,
             })
         })
     }
@@ -351,6 +352,9 @@ const DEFAULT_MODEL: &str = "config/models/default.json";
 /// The model for racks: the table scenes plus rack images (Sec. 6.3),
 /// `config/models/README.md` says how it is made.
 const DISHWASHER_MODEL: &str = "config/models/dishwasher.json";
+/// The model for racks seen by a stereo camera (STAIR 2): the same images
+/// with the depth features of Sec. 3.3, as Sec. 6.3's had.
+const DISHWASHER_STEREO_MODEL: &str = "config/models/dishwasher-stereo.json";
 
 /// Ground truth messages the demo keeps queued between polls.
 const TRUTH_QUEUE: usize = 4096;
@@ -1575,6 +1579,42 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
 mod tests {
     use super::*;
     use lcmtypes::stair::{object_state_t, pose_t};
+
+    /// Each scene and robot gets its shipped model: STAIR 2 in the rack the
+    /// one with the stereo depth features (Sec. 6.3), which loads as one.
+    #[test]
+    fn the_demo_picks_the_shipped_model_for_the_scene_and_the_camera() {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            demo: DemoArgs,
+        }
+        let model = |argv: &[&str]| {
+            let cli = Cli::try_parse_from(std::iter::once("demo").chain(argv.iter().copied()));
+            cli.unwrap().demo.model()
+        };
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).unwrap();
+        for (argv, file, depth) in [
+            (&[][..], DEFAULT_MODEL, false),
+            (&["--robot", "stair2"][..], DEFAULT_MODEL, false),
+            (&["--scene", "dishwasher"][..], DISHWASHER_MODEL, false),
+            (
+                &["--scene", "dishwasher", "--robot", "stair2"][..],
+                DISHWASHER_STEREO_MODEL,
+                true,
+            ),
+        ] {
+            assert_eq!(model(argv), PathBuf::from(file), "{argv:?}");
+            let models = detector::load_models(root.join(file), &ex).unwrap();
+            assert_eq!(detector::Inputs::of(&models).depth, depth, "{file}");
+        }
+        assert_eq!(
+            model(&["--scene", "dishwasher", "--model", "m.json"]),
+            PathBuf::from("m.json")
+        );
+    }
 
     /// Stages shorter than the demo loop's 200 ms wait are timed by when
     /// their messages arrived, not by when the loop next looked (a locate

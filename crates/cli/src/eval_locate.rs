@@ -84,7 +84,7 @@ pub fn run(args: &EvalLocateArgs) -> Result<()> {
         anyhow::bail!("--scenes 0: expected at least one scene to evaluate");
     }
     let mut ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).expect("valid patch");
-    let models = learn::ModelSet::load(&args.model, &detector::model_layout(&ex))?;
+    let models = detector::load_models(&args.model, &ex)?;
     let classes = objects::ObjectClass::TRAINING;
     let opts = SceneOptions::default();
     let mut errors: BTreeMap<String, Vec<Score>> = BTreeMap::new();

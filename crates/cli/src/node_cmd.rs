@@ -71,7 +71,7 @@ fn detector(args: &DetectorArgs) -> Result<()> {
     // anything else can go wrong.
     let lcm = open_lcm(&args.lcm_url)?;
     let ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).expect("valid patch");
-    let models = learn::ModelSet::load(&args.model, &detector::model_layout(&ex))
+    let models = detector::load_models(&args.model, &ex)
         .with_context(|| format!("loading the model {}", args.model.display()))?;
     let cfg = nodes::DetectorNodeConfig {
         image_channel: args.image_channel.clone(),

@@ -391,7 +391,7 @@ fn redetect(
 ) -> Result<HashMap<ImageKey, Redetected>> {
     let mut extractor = vision::FeatureExtractor::new(detector::DEFAULT_PATCH)
         .context("the detector's feature extractor")?;
-    let models = learn::ModelSet::load(model, &detector::model_layout(&extractor))
+    let models = detector::load_models(model, &extractor)
         .with_context(|| format!("loading the model {}", model.display()))?;
     let mut out: HashMap<ImageKey, Redetected> = HashMap::new();
     let mut depths: HashMap<String, image_t> = HashMap::new();

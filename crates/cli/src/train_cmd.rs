@@ -48,6 +48,16 @@ pub struct TrainArgs {
     /// The context stage's window radius, in patches.
     #[arg(long, default_value_t = learn::context::DEFAULT_RADIUS)]
     context_radius: usize,
+    /// Append the depth features of the stereo camera's images (918 per
+    /// patch, Sec. 3.3). Images without a stereo measurement (other
+    /// cameras) get the depth group of a patch where stereo failed.
+    #[arg(long)]
+    stereo_depth: bool,
+    /// Make every image grey before its features (Sec. 6.3's dishwasher
+    /// model "did not use color information"); the detector then does the
+    /// same with the model.
+    #[arg(long)]
+    grayscale: bool,
 }
 
 #[derive(clap::Args)]
@@ -178,6 +188,24 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             );
         }
     }
+    let inputs = detector::Inputs {
+        depth: args.stereo_depth,
+        grayscale: args.grayscale,
+    };
+    if inputs.depth {
+        let with_depth = fit.iter().filter(|r| r.stereo_depth.is_some()).count();
+        if with_depth == 0 {
+            bail!(
+                "--stereo-depth: no training image in {} has a stereo depth image \
+                 (expected a stereo camera's set, e.g. `stair synth --scene dishwasher --robot stair2`)",
+                data_dirs(&args.data)
+            );
+        }
+        eprintln!(
+            "{with_depth} of {} training images have stereo depth",
+            fit.len()
+        );
+    }
     let start = std::time::Instant::now();
     let total = fit.len();
     eprintln!("computing features of {total} images ...");
@@ -185,6 +213,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         root,
         &fit,
         detector::DEFAULT_PATCH,
+        inputs,
         args.negatives_per_image,
         args.seed,
         |n| {
@@ -220,16 +249,17 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             per_class: args.per_class,
             log_features: !args.raw_energies,
             negatives_per_positive: Some(args.negative_ratio),
+            grayscale: args.grayscale,
             ..Default::default()
         },
         ..Default::default()
     };
-    let mut models = learn::train(
-        &data,
-        detector::model_layout(&extractor()),
-        &manifest.hash,
-        &cfg,
-    )?;
+    let layout = if inputs.depth {
+        detector::model_layout_with_depth(&extractor())
+    } else {
+        detector::model_layout(&extractor())
+    };
+    let mut models = learn::train(&data, layout, &manifest.hash, &cfg)?;
     drop(rows);
     if !args.no_context {
         let params = learn::ContextParams {
@@ -310,8 +340,7 @@ fn fit_context_stages(
 }
 
 pub fn eval(args: &EvalArgs) -> Result<()> {
-    let layout = detector::model_layout(&extractor());
-    let models = learn::ModelSet::load(&args.model, &layout)?;
+    let models = detector::load_models(&args.model, &extractor())?;
     let manifest = detector::read_manifest(&args.data)?;
     if manifest.hash == models.manifest_hash {
         tracing::warn!(
@@ -350,22 +379,57 @@ pub struct DetectArgs {
     /// Candidates are the patches above this probability (footnote 7).
     #[arg(long, default_value_t = 0.1)]
     threshold: f64,
+    /// The stereo depth of each image, in order (16-bit PNG in
+    /// millimetres, 0 = none, as `stair synth` writes `*.stereo.png`), for
+    /// a model with the depth features.
+    #[arg(long)]
+    depth: Vec<PathBuf>,
 }
 
 pub fn detect(args: &DetectArgs) -> Result<()> {
     let mut ex = extractor();
-    let models = learn::ModelSet::load(&args.model, &detector::model_layout(&ex))?;
+    let models = detector::load_models(&args.model, &ex)?;
+    if !args.depth.is_empty() && args.depth.len() != args.images.len() {
+        bail!(
+            "{} --depth images for {} images: expected one per image, in order",
+            args.depth.len(),
+            args.images.len()
+        );
+    }
+    if detector::Inputs::of(&models).depth && args.depth.is_empty() {
+        tracing::warn!(
+            "{} reads stereo depth and no --depth was given: its depth features see none",
+            args.model.display()
+        );
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    for path in &args.images {
+    for (k, path) in args.images.iter().enumerate() {
         let img = image::open(path)
             .with_context(|| format!("reading image {}", path.display()))?
             .to_rgb8();
-        let d = detector::detect(
+        let depth = match args.depth.get(k) {
+            None => None,
+            Some(p) => {
+                let (w, h, d) = detector::read_depth_png(p)?;
+                if (w, h) != img.dimensions() {
+                    bail!(
+                        "depth image {} is {w}x{h}, expected its image {}'s {}x{}",
+                        p.display(),
+                        path.display(),
+                        img.width(),
+                        img.height()
+                    );
+                }
+                Some(d)
+            }
+        };
+        let d = detector::detect_with_depth(
             &mut ex,
             &models,
             args.class.as_deref(),
             &img,
+            depth.as_deref(),
             args.threshold,
         )
         .with_context(|| format!("detecting in {}", path.display()))?;

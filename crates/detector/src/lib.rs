@@ -38,10 +38,140 @@ pub const DEFAULT_PATCH: FeatureConfig = FeatureConfig {
     patch_height: 10,
 };
 
-/// The layout record a model file stores for features of `extractor`.
+/// The layout record a model file stores for features of `extractor`
+/// (the image features alone, 459 per patch).
 pub fn model_layout(extractor: &FeatureExtractor) -> FeatureLayout {
-    let l = extractor.layout(false);
+    layout_record(extractor, false)
+}
+
+/// The layout record of image and stereo depth features (918 per patch,
+/// Sec. 3.3).
+pub fn model_layout_with_depth(extractor: &FeatureExtractor) -> FeatureLayout {
+    layout_record(extractor, true)
+}
+
+fn layout_record(extractor: &FeatureExtractor, depth: bool) -> FeatureLayout {
+    let l = extractor.layout(depth);
     FeatureLayout::new(l.id(), l.dim())
+}
+
+/// Reads a model file trained on either of `extractor`'s layouts (with or
+/// without the depth group); [`Inputs::of`] says what it needs.
+pub fn load_models(
+    path: impl AsRef<Path>,
+    extractor: &FeatureExtractor,
+) -> Result<ModelSet, learn::ModelFileError> {
+    ModelSet::load_any(
+        path,
+        &[model_layout(extractor), model_layout_with_depth(extractor)],
+    )
+}
+
+/// What a model's features are computed from: the image in colour or grey
+/// (Sec. 6.3: the dishwasher model "did not use color information"), and
+/// whether the stereo depth group is appended (918 features, Sec. 3.3).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Inputs {
+    pub depth: bool,
+    pub grayscale: bool,
+}
+
+impl Inputs {
+    /// What `models` were trained on.
+    pub fn of(models: &ModelSet) -> Inputs {
+        Inputs {
+            depth: models.layout.dims == vision::DEPTH_DIM,
+            grayscale: models.training.grayscale,
+        }
+    }
+
+    /// Features per patch.
+    pub fn dims(&self) -> usize {
+        if self.depth {
+            vision::DEPTH_DIM
+        } else {
+            vision::IMAGE_DIM
+        }
+    }
+}
+
+/// The image as a grey RGB image: every channel the BT.601 luma, so Y is
+/// the colour image's and Cb, Cr are flat.
+pub fn to_gray(image: &image::RgbImage) -> image::RgbImage {
+    let mut out = image.clone();
+    for px in out.pixels_mut() {
+        let [r, g, b] = px.0.map(f64::from);
+        let y = (0.299 * r + 0.587 * g + 0.114 * b)
+            .round()
+            .clamp(0.0, 255.0) as u8;
+        px.0 = [y, y, y];
+    }
+    out
+}
+
+/// The features of every patch of `image` as `inputs` asks (row-major,
+/// `inputs.dims()` per patch), with its grid. `depth` is the stereo camera's
+/// measurement in metres (NaN or <= 0 where it has none), or `None` for a
+/// camera without stereo. A depth group without any valid sample is all
+/// zeros: the patch then has no depth evidence, as where stereo fails
+/// (footnote 6: such pixels "are treated as regular (2-d) image pixels").
+pub fn patch_features(
+    extractor: &mut FeatureExtractor,
+    image: &image::RgbImage,
+    depth: Option<&[f32]>,
+    inputs: Inputs,
+) -> Result<(PatchGrid, Vec<f64>), vision::VisionError> {
+    let gray;
+    let image = if inputs.grayscale {
+        gray = to_gray(image);
+        &gray
+    } else {
+        image
+    };
+    let measured = depth.filter(|d| d.iter().any(|&z| vision::DepthRef::is_valid(z)));
+    let f = match measured {
+        Some(d) if inputs.depth => extractor.extract_with_depth(
+            image,
+            vision::DepthRef::new(image.width(), image.height(), d),
+        )?,
+        _ => extractor.extract(image)?,
+    };
+    let grid = *f.grid();
+    if !inputs.depth || f.dim() == vision::DEPTH_DIM {
+        return Ok((grid, f.into_data()));
+    }
+    let mut data = Vec::with_capacity(grid.len() * vision::DEPTH_DIM);
+    for row in f.data().chunks(vision::IMAGE_DIM) {
+        data.extend_from_slice(row);
+        data.extend(std::iter::repeat_n(
+            0.0,
+            vision::DEPTH_DIM - vision::IMAGE_DIM,
+        ));
+    }
+    Ok((grid, data))
+}
+
+/// Reads a 16-bit depth PNG in millimetres (0 = none), as `stair synth`
+/// writes them, into metres (NaN = none).
+pub fn read_depth_png(path: &Path) -> Result<(u32, u32, Vec<f32>), DetectError> {
+    let img = image::open(path)
+        .map_err(|source| DetectError::Image {
+            path: path.to_path_buf(),
+            source,
+        })?
+        .into_luma16();
+    let data = img
+        .as_raw()
+        .iter()
+        .map(|&mm| {
+            if mm == 0 {
+                f32::NAN
+            } else {
+                f32::from(mm) / 1000.0
+            }
+        })
+        .collect();
+    Ok((img.width(), img.height(), data))
 }
 
 /// Reads `DIR/manifest.json`.
@@ -74,7 +204,10 @@ pub fn read_datasets(dirs: &[PathBuf]) -> Result<Manifest, DetectError> {
     let relocate = |dir: &Path, m: &mut Manifest, offset: usize| {
         for r in &mut m.images {
             r.index += offset;
-            for name in [&mut r.image, &mut r.depth, &mut r.ids] {
+            for name in [&mut r.image, &mut r.depth, &mut r.ids]
+                .into_iter()
+                .chain(r.stereo_depth.as_mut())
+            {
                 *name = dir.join(&*name).display().to_string();
             }
         }
@@ -130,6 +263,7 @@ fn load_image(
     dir: &Path,
     record: &ImageRecord,
     extractor: &mut FeatureExtractor,
+    inputs: Inputs,
 ) -> Result<ImageRows, DetectError> {
     let path = dir.join(&record.image);
     let img = image::open(&path)
@@ -138,32 +272,52 @@ fn load_image(
             source,
         })?
         .to_rgb8();
-    let f = extractor
-        .extract(&img)
+    // Images of a camera without stereo have no depth: their depth group
+    // is that of a patch where stereo failed.
+    let depth = match &record.stereo_depth {
+        Some(name) if inputs.depth => {
+            let depth_path = dir.join(name);
+            let (w, h, d) = read_depth_png(&depth_path)?;
+            if (w, h) != img.dimensions() {
+                return Err(DetectError::Dataset {
+                    path: depth_path,
+                    reason: format!(
+                        "stereo depth image is {w}x{h}, expected its colour image's {}x{}",
+                        img.width(),
+                        img.height()
+                    ),
+                });
+            }
+            Some(d)
+        }
+        _ => None,
+    };
+    let (grid, features) = patch_features(extractor, &img, depth.as_deref(), inputs)
         .map_err(|source| DetectError::Features { path, source })?;
-    let grid = *f.grid();
     let (labels, angles) = patch_labels(record, &grid);
     Ok(ImageRows {
         record: record.clone(),
         grid,
-        features: f.into_data(),
+        features,
         labels,
         angles,
     })
 }
 
-/// Computes every image's rows in parallel and hands them to `each` in
-/// index order of completion (memory holds only the images in flight).
+/// Computes every image's rows (features as `inputs` asks) in parallel and
+/// hands them to `each` in index order of completion (memory holds only
+/// the images in flight).
 pub fn for_each_image(
     dir: &Path,
     records: &[ImageRecord],
     config: FeatureConfig,
+    inputs: Inputs,
     each: impl Fn(ImageRows) + Sync,
 ) -> Result<(), DetectError> {
     records.par_iter().try_for_each_init(
         || FeatureExtractor::new(config).expect("patch size checked by the caller"),
         |ex, r| {
-            each(load_image(dir, r, ex)?);
+            each(load_image(dir, r, ex, inputs)?);
             Ok(())
         },
     )
@@ -184,14 +338,15 @@ pub fn training_rows(
     dir: &Path,
     records: &[ImageRecord],
     config: FeatureConfig,
+    inputs: Inputs,
     negatives_per_positive: usize,
     seed: u64,
     progress: impl Fn(usize) + Sync,
 ) -> Result<TrainingRows, DetectError> {
-    let dims = vision::FeatureLayout::new(config.patch_width, config.patch_height, false).dim();
+    let dims = inputs.dims();
     let parts = std::sync::Mutex::new(Vec::with_capacity(records.len()));
     let done = std::sync::atomic::AtomicUsize::new(0);
-    for_each_image(dir, records, config, |rows| {
+    for_each_image(dir, records, config, inputs, |rows| {
         let mut rng =
             rand_chacha::ChaCha8Rng::seed_from_u64(synth::image_seed(seed, rows.record.index));
         let positives: Vec<usize> = (0..rows.labels.len()).filter(|&i| rows.labels[i]).collect();
@@ -260,7 +415,7 @@ pub fn context_images(
     let parts = std::sync::Mutex::new(Vec::with_capacity(records.len()));
     let failure = std::sync::Mutex::new(None);
     let done = std::sync::atomic::AtomicUsize::new(0);
-    for_each_image(dir, records, config, |rows| {
+    for_each_image(dir, records, config, Inputs::of(models), |rows| {
         let run = || -> Result<_, DetectError> {
             let x = Features::new(&rows.features, rows.labels.len(), dims)?;
             let image = |probability| learn::ContextImage {
@@ -326,7 +481,7 @@ pub fn score(
     let dims = models.layout.dims;
     let parts = std::sync::Mutex::new(Vec::new());
     let failure = std::sync::Mutex::new(None);
-    for_each_image(dir, records, config, |rows| {
+    for_each_image(dir, records, config, Inputs::of(models), |rows| {
         let run = || -> Result<_, DetectError> {
             let x = Features::new(&rows.features, rows.labels.len(), dims)?;
             let class = class_specific.then_some(rows.record.class.as_str());
@@ -447,6 +602,7 @@ pub struct Detection {
 
 /// Runs the detector on one RGB image: features, Eq. 2, the context stage,
 /// Eq. 1, candidates above `threshold` (footnote 7's 0.1 for the locator).
+/// A model with the depth group sees no depth (see [`detect_with_depth`]).
 pub fn detect(
     extractor: &mut FeatureExtractor,
     models: &ModelSet,
@@ -454,14 +610,28 @@ pub fn detect(
     image: &image::RgbImage,
     threshold: f64,
 ) -> Result<Detection, DetectError> {
-    let f = extractor
-        .extract(image)
-        .map_err(|source| DetectError::Features {
+    detect_with_depth(extractor, models, class, image, None, threshold)
+}
+
+/// [`detect`] with the stereo camera's depth of the image (metres, row-major,
+/// NaN or <= 0 where stereo failed), which a model trained with the depth
+/// group reads (Sec. 3.3) and any other ignores.
+pub fn detect_with_depth(
+    extractor: &mut FeatureExtractor,
+    models: &ModelSet,
+    class: Option<&str>,
+    image: &image::RgbImage,
+    depth: Option<&[f32]>,
+    threshold: f64,
+) -> Result<Detection, DetectError> {
+    let inputs = Inputs::of(models);
+    let (grid, features) = patch_features(extractor, image, depth, inputs).map_err(|source| {
+        DetectError::Features {
             path: PathBuf::from("<image>"),
             source,
-        })?;
-    let grid = *f.grid();
-    let x = Features::new(f.data(), grid.len(), f.dim())?;
+        }
+    })?;
+    let x = Features::new(&features, grid.len(), inputs.dims())?;
     let (map, model) = models.probability_map(class, x, grid.rows as usize, grid.cols as usize)?;
     let angles = models.select(class).model.predict_angles(x).ok();
     let mut candidates: Vec<Candidate> = (0..grid.len())

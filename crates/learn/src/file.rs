@@ -142,7 +142,7 @@ fn check_model(prefix: &str, m: &GraspModel, dims: usize, version: u32) -> Resul
 }
 
 /// Checks an in-memory model set for what a file must satisfy.
-fn validate(set: &ModelSet, expected: &FeatureLayout) -> Result<(), Kind> {
+fn validate(set: &ModelSet, accepted: &[FeatureLayout]) -> Result<(), Kind> {
     if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&set.format_version) {
         return Err(mismatch(
             "format_version",
@@ -150,7 +150,7 @@ fn validate(set: &ModelSet, expected: &FeatureLayout) -> Result<(), Kind> {
             format!("{OLDEST_FORMAT_VERSION} to {FORMAT_VERSION}"),
         ));
     }
-    check_layout(&set.layout.id, set.layout.dims, expected)?;
+    let expected = check_layout(&set.layout.id, set.layout.dims, accepted)?;
     if !(set.sigma_patches.is_finite() && set.sigma_patches >= 0.0) {
         return Err(mismatch(
             "sigma_patches",
@@ -166,14 +166,24 @@ fn validate(set: &ModelSet, expected: &FeatureLayout) -> Result<(), Kind> {
     Ok(())
 }
 
-fn check_layout(id: &str, dims: usize, expected: &FeatureLayout) -> Result<(), Kind> {
-    if id != expected.id {
+/// The accepted layout whose id is `id`, if its dims are `dims`.
+fn check_layout<'a>(
+    id: &str,
+    dims: usize,
+    accepted: &'a [FeatureLayout],
+) -> Result<&'a FeatureLayout, Kind> {
+    let Some(expected) = accepted.iter().find(|l| l.id == id) else {
+        let ids: Vec<String> = accepted.iter().map(|l| format!("{:?}", l.id)).collect();
         return Err(mismatch(
             "layout.id",
             format!("{id:?}"),
-            format!("{:?} (the feature layout the caller computes)", expected.id),
+            format!(
+                "{} (the feature layout{} the caller computes)",
+                ids.join(" or "),
+                if ids.len() > 1 { "s" } else { "" }
+            ),
         ));
-    }
+    };
     if dims != expected.dims {
         return Err(mismatch(
             "layout.dims",
@@ -181,13 +191,13 @@ fn check_layout(id: &str, dims: usize, expected: &FeatureLayout) -> Result<(), K
             format!("{} (the feature layout the caller computes)", expected.dims),
         ));
     }
-    Ok(())
+    Ok(expected)
 }
 
 /// Version and layout from the raw document, before the full schema, so that
 /// a file of another version or layout says so rather than failing on some
 /// field that version happens to spell differently.
-fn check_header(doc: &Value, expected: &FeatureLayout) -> Result<(), Kind> {
+fn check_header(doc: &Value, accepted: &[FeatureLayout]) -> Result<(), Kind> {
     let missing = |key: &str| Kind::Schema {
         key: key.into(),
         message: "missing".into(),
@@ -207,7 +217,9 @@ fn check_header(doc: &Value, expected: &FeatureLayout) -> Result<(), Kind> {
     let id = layout.get("id").ok_or_else(|| missing("layout.id"))?;
     let dims = layout.get("dims").ok_or_else(|| missing("layout.dims"))?;
     match (id.as_str(), dims.as_u64()) {
-        (Some(id), Some(d)) => check_layout(id, usize::try_from(d).unwrap_or(usize::MAX), expected),
+        (Some(id), Some(d)) => {
+            check_layout(id, usize::try_from(d).unwrap_or(usize::MAX), accepted).map(|_| ())
+        }
         (None, _) => Err(mismatch("layout.id", id, "a string")),
         (_, None) => Err(mismatch("layout.dims", dims, "a non-negative integer")),
     }
@@ -221,9 +233,20 @@ impl ModelSet {
         path: &Path,
         expected: &FeatureLayout,
     ) -> Result<Self, ModelFileError> {
+        Self::from_json_str_any(text, path, std::slice::from_ref(expected))
+    }
+
+    /// [`from_json_str`](Self::from_json_str) for a caller that computes
+    /// any of the `accepted` layouts (image features alone, or with the
+    /// stereo depth group): the model says which one it was trained on.
+    pub fn from_json_str_any(
+        text: &str,
+        path: &Path,
+        accepted: &[FeatureLayout],
+    ) -> Result<Self, ModelFileError> {
         let err = |kind| ModelFileError::new(path, kind);
         let doc: Value = serde_json::from_str(text).map_err(|e| err(Kind::Json(e)))?;
-        check_header(&doc, expected).map_err(err)?;
+        check_header(&doc, accepted).map_err(err)?;
         let set: ModelSet = serde_path_to_error::deserialize(&doc).map_err(|e| {
             let key = e.path().to_string();
             let mut message = e.into_inner().to_string();
@@ -233,23 +256,33 @@ impl ModelSet {
             }
             err(Kind::Schema { key, message })
         })?;
-        validate(&set, expected).map_err(err)?;
+        validate(&set, accepted).map_err(err)?;
         Ok(set)
     }
 
     /// Reads a model file written by [`ModelSet::save`], checking that it was
     /// trained on the `expected` feature layout.
     pub fn load(path: impl AsRef<Path>, expected: &FeatureLayout) -> Result<Self, ModelFileError> {
+        Self::load_any(path, std::slice::from_ref(expected))
+    }
+
+    /// [`load`](Self::load) for a caller that computes any of the
+    /// `accepted` layouts; `self.layout` says which one the model needs.
+    pub fn load_any(
+        path: impl AsRef<Path>,
+        accepted: &[FeatureLayout],
+    ) -> Result<Self, ModelFileError> {
         let path = path.as_ref();
         let text =
             std::fs::read_to_string(path).map_err(|e| ModelFileError::new(path, Kind::Read(e)))?;
-        Self::from_json_str(&text, path, expected)
+        Self::from_json_str_any(&text, path, accepted)
     }
 
     /// The model document (pretty JSON, keys in a fixed order, floats that
     /// parse back to the same bits). Errors if the set would not load back.
     pub fn to_json_string(&self, path: &Path) -> Result<String, ModelFileError> {
-        validate(self, &self.layout).map_err(|k| ModelFileError::new(path, k))?;
+        validate(self, std::slice::from_ref(&self.layout))
+            .map_err(|k| ModelFileError::new(path, k))?;
         let mut s = serde_json::to_string_pretty(self)
             .map_err(|e| ModelFileError::new(path, Kind::Json(e)))?;
         s.push('\n');

@@ -116,6 +116,11 @@ pub struct TrainingParams {
     /// How the context stages were fitted (absent: none was).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub context: Option<crate::context::ContextParams>,
+    /// The images were made grey before their features (Sec. 6.3's
+    /// dishwasher model "did not use color information"), so the caller
+    /// must make its images grey too (absent: false).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub grayscale: bool,
 }
 
 impl Default for TrainingParams {
@@ -129,6 +134,7 @@ impl Default for TrainingParams {
             per_class: false,
             log_features: false,
             context: None,
+            grayscale: false,
         }
     }
 }

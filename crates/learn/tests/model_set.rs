@@ -107,6 +107,34 @@ fn load_edited(m: &ModelSet, edit: impl FnOnce(&mut Value), expected: &FeatureLa
     msg
 }
 
+/// A caller that computes two layouts (image features, or with the depth
+/// group) loads a model of either, and one of neither names both.
+#[test]
+fn a_model_of_any_accepted_layout_loads_and_one_of_none_names_them_all() {
+    let (_, m) = trained(true);
+    let text = m.to_json_string(Path::new("x")).unwrap();
+    let other = FeatureLayout::new("with-depth", 10);
+    let path = Path::new("/models/grasp.json");
+    for accepted in [[layout(5), other.clone()], [other.clone(), layout(5)]] {
+        let back = ModelSet::from_json_str_any(&text, path, &accepted).unwrap();
+        assert_eq!(back, m);
+    }
+    let err = ModelSet::from_json_str_any(&text, path, &[other, FeatureLayout::new("b", 5)])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("found \"test-layout-v1\", expected \"with-depth\" or \"b\""),
+        "{err}"
+    );
+    let err = ModelSet::from_json_str_any(&text, path, &[FeatureLayout::new("test-layout-v1", 6)])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("key `layout.dims`: found 5, expected 6"),
+        "{err}"
+    );
+}
+
 #[test]
 fn version_layout_nan_and_length_errors_name_file_key_and_expectation() {
     let (_, m) = trained(true);

@@ -170,11 +170,14 @@ fn to_rgb(img: &image_t) -> Result<image::RgbImage, String> {
 }
 
 /// One image through the detector: the message the node publishes for it.
+/// `depth` is the stereo camera's measurement of the image (metres,
+/// row-major), which a model with the depth group reads.
 pub fn detect_image(
     extractor: &mut vision::FeatureExtractor,
     models: &learn::ModelSet,
     cfg: &DetectorNodeConfig,
     img: &image_t,
+    depth: Option<&[f32]>,
 ) -> Result<grasp_candidates_t, ImageError> {
     let (camera, utime) = (img.camera.clone(), img.utime);
     let rgb = to_rgb(img).map_err(|reason| ImageError::Malformed {
@@ -190,11 +193,12 @@ pub fn detect_image(
             source,
         },
     )?;
-    let d = detector::detect(
+    let d = detector::detect_with_depth(
         extractor,
         models,
         cfg.object_class.as_deref(),
         &rgb,
+        depth,
         cfg.threshold,
     )
     .map_err(|source| ImageError::Detect {
@@ -241,22 +245,25 @@ pub fn detect_image(
     })
 }
 
-/// Fills the candidates' stereo depths (Eq. 8) from a FORMAT_DEPTH_F32
-/// image of the same camera and utime: the median of the valid depths in
-/// the candidate's patch, or none (NaN) where fewer than a quarter of its
-/// pixels have depth, as on the textureless, transparent and shiny surfaces
-/// stereo cannot match (Fig. 6). Depths are along the optical axis, metres;
-/// holes are NaN or non-positive.
-pub fn attach_depth(out: &mut grasp_candidates_t, depth: &image_t) -> Result<(), ImageError> {
+/// A FORMAT_DEPTH_F32 image as row-major metres (holes NaN or
+/// non-positive), checked against the colour image's `width` x `height`.
+pub fn decode_depth(depth: &image_t, width: i32, height: i32) -> Result<Vec<f32>, ImageError> {
     let bad = |reason: String| ImageError::Malformed {
         camera: depth.camera.clone(),
         utime: depth.utime,
         reason,
     };
-    if (depth.width, depth.height) != (out.image_width, out.image_height) {
+    if depth.pixel_format != image_t::FORMAT_DEPTH_F32 {
         return Err(bad(format!(
-            "depth image is {}x{}, expected the colour image's {}x{}",
-            depth.width, depth.height, out.image_width, out.image_height
+            "depth image of pixel format {}, expected FORMAT_DEPTH_F32 ({})",
+            depth.pixel_format,
+            image_t::FORMAT_DEPTH_F32
+        )));
+    }
+    if (depth.width, depth.height) != (width, height) {
+        return Err(bad(format!(
+            "depth image is {}x{}, expected the colour image's {width}x{height}",
+            depth.width, depth.height
         )));
     }
     let (w, h) = (depth.width.max(0) as usize, depth.height.max(0) as usize);
@@ -268,15 +275,31 @@ pub fn attach_depth(out: &mut grasp_candidates_t, depth: &image_t) -> Result<(),
             depth.row_stride
         )));
     }
-    let at = |x: usize, y: usize| {
-        let i = y * stride + x * 4;
-        f32::from_le_bytes([
-            depth.data[i],
-            depth.data[i + 1],
-            depth.data[i + 2],
-            depth.data[i + 3],
-        ])
-    };
+    let mut out = Vec::with_capacity(w * h);
+    for y in 0..h {
+        let row = &depth.data[y * stride..y * stride + w * 4];
+        out.extend(
+            row.chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+        );
+    }
+    Ok(out)
+}
+
+/// Fills the candidates' stereo depths (Eq. 8) from the depth of their
+/// image (row-major metres, as [`decode_depth`] gives it): the median of
+/// the valid depths in the candidate's patch, or none (NaN) where fewer
+/// than a quarter of its pixels have depth, as on the textureless,
+/// transparent and shiny surfaces stereo cannot match (Fig. 6). Depths are
+/// along the optical axis.
+pub fn attach_depth(out: &mut grasp_candidates_t, depth: &[f32]) {
+    let (w, h) = (
+        out.image_width.max(0) as usize,
+        out.image_height.max(0) as usize,
+    );
+    if depth.len() != w * h {
+        return;
+    }
     let (pw, ph) = (
         out.patch_width.max(1) as f64,
         out.patch_height.max(1) as f64,
@@ -289,7 +312,7 @@ pub fn attach_depth(out: &mut grasp_candidates_t, depth: &image_t) -> Result<(),
         let mut valid: Vec<f32> = Vec::new();
         for y in y0..y1 {
             for x in x0..x1 {
-                let d = at(x, y);
+                let d = depth[y * w + x];
                 if d.is_finite() && d > 0.0 {
                     valid.push(d);
                 }
@@ -303,14 +326,14 @@ pub fn attach_depth(out: &mut grasp_candidates_t, depth: &image_t) -> Result<(),
             f64::NAN
         };
     }
-    Ok(())
 }
 
-/// One colour image as the node handles it: [`detect_image`], then the
-/// candidates' depths from `depth` (the camera's latest stereo depth
-/// image) when it has the image's utime. A bad depth image costs the
-/// depths, not the detections (logged). `stair replay` calls this too, so
-/// a replayed log goes down the node's own path.
+/// One colour image as the node handles it: the depth from `depth` (the
+/// camera's latest stereo depth image) when it has the image's utime, then
+/// [`detect_image`] (whose model may read that depth) and the candidates'
+/// depths. A bad depth image costs the depths, not the detections
+/// (logged). `stair replay` calls this too, so a replayed log goes down
+/// the node's own path.
 pub fn detect_frame(
     extractor: &mut vision::FeatureExtractor,
     models: &learn::ModelSet,
@@ -318,10 +341,25 @@ pub fn detect_frame(
     img: &image_t,
     depth: Option<&image_t>,
 ) -> Result<grasp_candidates_t, ImageError> {
-    let mut out = detect_image(extractor, models, cfg, img)?;
     let depth = depth.filter(|d| d.camera == img.camera && d.utime == img.utime);
-    if let Some(Err(e)) = depth.map(|d| attach_depth(&mut out, d)) {
-        tracing::warn!("detector node: candidates without depth: {e}");
+    let measured = match depth.map(|d| decode_depth(d, img.width, img.height)) {
+        Some(Ok(d)) => Some(d),
+        Some(Err(e)) => {
+            tracing::warn!("detector node: candidates without depth: {e}");
+            None
+        }
+        None => None,
+    };
+    if measured.is_none() && detector::Inputs::of(models).depth {
+        tracing::debug!(
+            "detector node: no stereo depth for {:?}@{}: its depth features see none",
+            img.camera,
+            img.utime
+        );
+    }
+    let mut out = detect_image(extractor, models, cfg, img, measured.as_deref())?;
+    if let Some(d) = &measured {
+        attach_depth(&mut out, d);
     }
     Ok(out)
 }
@@ -343,11 +381,14 @@ pub fn run_detector(
     }
     let mut extractor = vision::FeatureExtractor::new(detector::DEFAULT_PATCH)
         .map_err(|e| NodeError::Config(format!("detector node config: {e}")))?;
-    let expected = detector::model_layout(&extractor);
-    if models.layout != expected {
+    let accepted = [
+        detector::model_layout(&extractor),
+        detector::model_layout_with_depth(&extractor),
+    ];
+    if !accepted.contains(&models.layout) {
         return Err(NodeError::Config(format!(
-            "detector node config: the model's feature layout {:?} is not the detector's {:?}",
-            models.layout, expected
+            "detector node config: the model's feature layout {:?} is neither of the detector's {:?}",
+            models.layout, accepted
         )));
     }
     let sub = lcm.subscribe::<image_t>(&cfg.image_channel, cfg.queue.max(1))?;

@@ -70,11 +70,19 @@ fn config(max_images: u64) -> DetectorNodeConfig {
 
 /// Runs the node on `images`, returning its stats and what it published.
 fn run(images: &[image_t], cfg: &DetectorNodeConfig) -> (DetectorStats, Vec<grasp_candidates_t>) {
+    run_with(images, cfg, &models())
+}
+
+/// [`run`] with the node holding `models`.
+fn run_with(
+    images: &[image_t],
+    cfg: &DetectorNodeConfig,
+    models: &learn::ModelSet,
+) -> (DetectorStats, Vec<grasp_candidates_t>) {
     let lcm = Lcm::new("memq://").unwrap();
     let out = lcm
         .subscribe::<grasp_candidates_t>("CANDIDATES", 64)
         .unwrap();
-    let models = models();
     let stop = AtomicBool::new(false);
     let ready = tempfile::NamedTempFile::new().unwrap().into_temp_path();
     std::fs::remove_file(&ready).unwrap();
@@ -83,7 +91,7 @@ fn run(images: &[image_t], cfg: &DetectorNodeConfig) -> (DetectorStats, Vec<gras
         ..cfg.clone()
     };
     let stats = std::thread::scope(|s| {
-        let node = s.spawn(|| run_detector(&lcm, &cfg, &models, &stop));
+        let node = s.spawn(|| run_detector(&lcm, &cfg, models, &stop));
         while !ready.exists() {
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -277,6 +285,67 @@ fn a_stereo_depth_image_gives_the_candidates_of_its_colour_image_their_depth() {
         out[1].candidates.iter().all(|c| c.depth.is_nan()),
         "utime 11 has no depth"
     );
+}
+
+/// A model with the depth group (918 features) that reads one depth
+/// feature alone (the patch's local average of inverse depth; every other
+/// column is constant in its made-up training rows, so unused).
+fn depth_model() -> learn::ModelSet {
+    let ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).unwrap();
+    let dims = vision::DEPTH_DIM;
+    let column = vision::IMAGE_DIM + 10;
+    let (rows, mut state) = (400, 12345u64);
+    let mut next = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut features = vec![0.0; rows * dims];
+    for r in 0..rows {
+        features[r * dims + column] = next();
+    }
+    let labels: Vec<bool> = (0..rows)
+        .map(|r| features[r * dims + column] > 0.0)
+        .collect();
+    let data = learn::TrainingData {
+        features: learn::Features::new(&features, rows, dims).unwrap(),
+        labels: &labels,
+        angles: None,
+        classes: None,
+    };
+    learn::train(
+        &data,
+        detector::model_layout_with_depth(&ex),
+        "test",
+        &Default::default(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_model_with_the_depth_group_reads_the_depth_image_of_its_colour_image() {
+    let rgb = picture();
+    let images = [
+        depth_msg(10, W),
+        image_msg(&rgb, 10, 0),
+        image_msg(&rgb, 11, 0),
+    ];
+    let models = depth_model();
+    let (stats, out) = run_with(&images, &config(2), &models);
+    assert_eq!((stats.published, stats.rejected), (2, 0), "{stats:?}");
+    let map = |g: &grasp_candidates_t| -> Vec<f32> { g.probability.concat() };
+    let mut ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).unwrap();
+    let depth: Vec<f32> = (0..H)
+        .flat_map(|_| (0..W).map(|x| if x < W / 2 { 0.8f32 } else { f32::NAN }))
+        .collect();
+    let seen =
+        detector::detect_with_depth(&mut ex, &models, None, &rgb, Some(&depth), 0.0).unwrap();
+    let blind = detector::detect(&mut ex, &models, None, &rgb, 0.0).unwrap();
+    let as_f32 = |m: &[f64]| m.iter().map(|&p| p as f32).collect::<Vec<_>>();
+    assert_eq!(map(&out[0]), as_f32(&seen.map), "utime 10 with its depth");
+    assert_eq!(map(&out[1]), as_f32(&blind.map), "utime 11 has none");
+    assert_ne!(seen.map, blind.map);
 }
 
 #[test]

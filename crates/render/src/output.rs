@@ -65,6 +65,19 @@ image_common!(DepthImage, f32);
 image_common!(IdImage, u32);
 
 impl DepthImage {
+    /// A depth image of `width` x `height` from row-major metres (NaN or
+    /// <= 0 where there is none), e.g. a stereo camera's measurement, so it
+    /// can be saved like a render's.
+    pub fn from_metres(width: u32, height: u32, data: Vec<f32>) -> Result<Self, RenderError> {
+        if data.len() as u64 != u64::from(width) * u64::from(height) {
+            return Err(RenderError::InvalidOptions(format!(
+                "depth image of {} values, expected {width} x {height}",
+                data.len()
+            )));
+        }
+        Ok(Self::from_raw(width, height, data))
+    }
+
     /// Little-endian f32 bytes, row-major: the `image_t` FORMAT_DEPTH_F32 payload.
     pub fn to_le_bytes(&self) -> Vec<u8> {
         self.data.iter().flat_map(|d| d.to_le_bytes()).collect()

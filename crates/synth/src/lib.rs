@@ -151,8 +151,14 @@ pub struct ImageRecord {
     pub width: u32,
     pub height: u32,
     pub image: String,
+    /// The renderer's exact depth (16-bit PNG, millimetres, 0 = none).
     pub depth: String,
     pub ids: String,
+    /// What a stereo camera measured (same format; holes where stereo
+    /// fails): the input of the depth features (Sec. 3.3), present in the
+    /// images of a stereo camera only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stereo_depth: Option<String>,
     /// The camera as on the wire (`stair.camera_model_t` JSON).
     pub camera: serde_json::Value,
     pub labels: Vec<Label>,
@@ -329,6 +335,7 @@ fn render_one(
         image: format!("{stem}.png"),
         depth: format!("{stem}.depth.png"),
         ids: format!("{stem}.ids.png"),
+        stereo_depth: None,
         camera: sample.scene.camera.to_lcm().to_json(),
         labels,
     })
