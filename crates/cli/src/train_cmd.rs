@@ -254,11 +254,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         },
         ..Default::default()
     };
-    let layout = if inputs.depth {
-        detector::model_layout_with_depth(&extractor())
-    } else {
-        detector::model_layout(&extractor())
-    };
+    let layout = inputs.model_layout(&extractor());
     let mut models = learn::train(&data, layout, &manifest.hash, &cfg)?;
     drop(rows);
     if !args.no_context {

@@ -85,6 +85,11 @@ impl Inputs {
         }
     }
 
+    /// The layout record of a model fitted on these inputs.
+    pub fn model_layout(&self, extractor: &FeatureExtractor) -> FeatureLayout {
+        layout_record(extractor, self.depth)
+    }
+
     /// Features per patch.
     pub fn dims(&self) -> usize {
         if self.depth {

@@ -48,11 +48,7 @@ fn fit(
         classes: None,
     };
     let ex = extractor();
-    let layout = if inputs.depth {
-        detector::model_layout_with_depth(&ex)
-    } else {
-        detector::model_layout(&ex)
-    };
+    let layout = inputs.model_layout(&ex);
     let models = learn::train(&data, layout, &manifest.hash, cfg).unwrap();
     (rows, models)
 }
