@@ -68,6 +68,9 @@ pub struct NodeOptions {
     pub duration: Option<f64>,
     /// Camera frames per simulated second for each configured camera (0: none).
     pub camera_rate_hz: f64,
+    /// The cameras to render, by name (`None`: all the robot's). A stack
+    /// that watches one camera need not pay for rendering the others.
+    pub cameras: Option<Vec<String>>,
     pub camera_timing: CameraTiming,
     /// Ground truth messages per simulated second (0: none).
     pub ground_truth_rate_hz: f64,
@@ -88,6 +91,7 @@ impl Default for NodeOptions {
             realtime: false,
             duration: None,
             camera_rate_hz: 5.0,
+            cameras: None,
             camera_timing: CameraTiming::default(),
             ground_truth_rate_hz: 50.0,
             snapshot_every: None,
@@ -391,6 +395,8 @@ pub struct SimNode<'a> {
     unreleased: Option<arm_status_t>,
     status: Every,
     cameras: Option<Every>,
+    /// The cameras rendered ([`NodeOptions::cameras`]).
+    rendered: Vec<kinematics::CameraConfig>,
     truth: Option<Every>,
     snapshots: Option<Every>,
     delayed: VecDeque<(f64, arm_status_t)>,
@@ -423,10 +429,27 @@ impl<'a> SimNode<'a> {
                 message: e.to_string(),
             })?;
         }
+        let all = &sim.robot().config().cameras;
+        let rendered: Vec<_> = match &options.cameras {
+            None => all.clone(),
+            Some(names) => names
+                .iter()
+                .map(|n| {
+                    all.iter().find(|c| &c.name == n).cloned().ok_or_else(|| {
+                        SimError::BadOption(format!(
+                            "camera {n:?}: {} has {}",
+                            sim.robot().name(),
+                            all.iter()
+                                .map(|c| c.name.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ))
+                    })
+                })
+                .collect::<Result<_, _>>()?,
+        };
         let renderer = match options.camera_timing {
-            CameraTiming::Background
-                if options.camera_rate_hz > 0.0 && !sim.robot().config().cameras.is_empty() =>
-            {
+            CameraTiming::Background if options.camera_rate_hz > 0.0 && !rendered.is_empty() => {
                 Some(BackgroundRenderer::start()?)
             }
             _ => None,
@@ -438,6 +461,7 @@ impl<'a> SimNode<'a> {
                 SimError::BadOption(format!("status rate {rate} Hz, expected > 0"))
             })?,
             cameras: Every::new(options.camera_rate_hz),
+            rendered,
             truth: Every::new(options.ground_truth_rate_hz),
             snapshots: options.snapshot_every.and_then(|s| Every::new(1.0 / s)),
             drops: ChaCha8Rng::seed_from_u64(options.faults.drop_seed),
@@ -549,8 +573,8 @@ impl<'a> SimNode<'a> {
                 Some(r) if r.busy => self.summary.frames_skipped += 1,
                 Some(_) => {
                     self.frames += 1;
-                    let captures = cfg
-                        .cameras
+                    let captures = self
+                        .rendered
                         .iter()
                         .map(|cam| {
                             CameraCapture::new(&self.sim, cam, self.frames)
@@ -563,7 +587,7 @@ impl<'a> SimNode<'a> {
                 }
                 None => {
                     self.frames += 1;
-                    for cam in &cfg.cameras {
+                    for cam in &self.rendered.clone() {
                         for img in view::camera_images(&self.sim, cam, self.frames)? {
                             self.publish(&cam.channel, &img)?;
                         }

@@ -218,6 +218,57 @@ fn publishes_the_wrist_camera_posed_from_the_arm() {
     assert!(mean > 20.0 && mean < 235.0, "{mean}");
 }
 
+/// STAIR 1 has two cameras (Sec. 4); the node renders each, or only the
+/// ones it is told to, and a camera the robot lacks is named.
+#[test]
+fn renders_every_camera_or_the_named_ones() {
+    let lcm = Lcm::new("memq://").unwrap();
+    let channels: Vec<String> = new_sim("stair1", objects::ObjectClass::Mug)
+        .robot()
+        .config()
+        .cameras
+        .iter()
+        .map(|c| c.channel.clone())
+        .collect();
+    assert_eq!(channels, ["STAIR1_WRIST_IMAGE", "STAIR1_STEREO_IMAGE"]);
+    let subs: Vec<_> = channels
+        .iter()
+        .map(|c| lcm.subscribe::<image_t>(c, 100).unwrap())
+        .collect();
+    let frames = |cameras: Option<Vec<String>>| {
+        let opts = NodeOptions {
+            cameras,
+            ..options(10.0)
+        };
+        let mut node =
+            SimNode::new(new_sim("stair1", objects::ObjectClass::Mug), &lcm, opts).unwrap();
+        node.step().unwrap();
+        drain(&lcm);
+        subs.iter()
+            .map(|s| std::iter::from_fn(|| s.try_recv()).count())
+            .collect::<Vec<_>>()
+    };
+    // The stereo camera sends its depth image with the colour one.
+    assert_eq!(frames(None), [1, 2]);
+    assert_eq!(frames(Some(vec!["wrist".into()])), [1, 0]);
+    assert_eq!(frames(Some(vec!["stereo".into()])), [0, 2]);
+    let err = SimNode::new(
+        new_sim("stair1", objects::ObjectClass::Mug),
+        &lcm,
+        NodeOptions {
+            cameras: Some(vec!["mast".into()]),
+            ..options(10.0)
+        },
+    )
+    .err()
+    .expect("no camera mast")
+    .to_string();
+    assert!(
+        err.contains("\"mast\"") && err.contains("wrist, stereo"),
+        "{err}"
+    );
+}
+
 #[test]
 fn stereo_depth_has_holes_on_glass_and_noisy_depth_elsewhere() {
     let lcm = Lcm::new("memq://").unwrap();

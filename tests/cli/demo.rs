@@ -96,6 +96,10 @@ fn the_table_demo_reports_each_trial_with_stage_times_and_snapshots() {
     let (stdout, report) = demo(&["--trials", "2", "--seed", "4"], &out);
     assert_eq!(report["robot"], "stair1");
     assert_eq!(report["scene"], "table");
+    // On the table STAIR 1 looks with its wrist webcam (Sec. 4).
+    assert_eq!(report["camera"], "wrist");
+    let model = report["model"].as_str().unwrap();
+    assert!(model.ends_with("config/models/default.json"), "{model}");
     let trials = report["trials"].as_array().expect("trials");
     // The five training classes in turn: the first two.
     let objects: Vec<&str> = trials
@@ -263,6 +267,8 @@ fn the_dishwasher_demo_makes_one_pick_per_rack_slot() {
     let out = out_dir("demo-dishwasher");
     let (stdout, report) = demo(&["--scene", "dishwasher", "--trials", "1"], &out);
     assert_eq!(report["scene"], "dishwasher");
+    // Into the rack STAIR 1 looks with its Bumblebee (Sec. 4).
+    assert_eq!(report["camera"], "stereo");
     let picks = report["trials"].as_array().expect("trials");
     // One pick per item, unless the arm faults: then it is left where it
     // is for the operator and the rack's unloading ends with that result.

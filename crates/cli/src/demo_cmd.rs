@@ -4,7 +4,7 @@
 //! snapshots of each pick and a JSON report. And `stair node executive`,
 //! the executive process on its own.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
@@ -30,6 +30,9 @@ pub struct ExecutiveArgs {
     /// LCM URL (default: $LCM_DEFAULT_URL, else the stack's default).
     #[arg(long)]
     pub lcm_url: Option<String>,
+    /// The camera to look with (default: the robot's first).
+    #[arg(long)]
+    pub camera: Option<String>,
     /// Where the wrist camera looks from its viewpoints, base frame: x,y,z.
     #[arg(long, allow_hyphen_values = true)]
     pub look_at: Option<String>,
@@ -133,6 +136,7 @@ pub fn run_executive(args: &ExecutiveArgs) -> Result<()> {
             None => GraspChoice::BestScore,
         },
         lockstep: args.lockstep,
+        camera: args.camera.clone(),
         ..ExecutiveConfig::default()
     };
     if args.recentre_tries > nodes::executive::MAX_RECENTRE_TRIES {
@@ -190,6 +194,11 @@ pub struct DemoArgs {
     /// Picks to perform.
     #[arg(long, default_value_t = 5)]
     trials: usize,
+    /// The camera the stack looks with (default: in the dishwasher the
+    /// robot's stereo camera, as Sec. 4's STAIR 1 used its Bumblebee there;
+    /// else the robot's first camera, STAIR 1's wrist webcam).
+    #[arg(long)]
+    camera: Option<String>,
     /// Wrist-camera views the executive triangulates from (STAIR 1; at
     /// least 2, default the executive's).
     #[arg(long)]
@@ -225,9 +234,9 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 30.0)]
     hold: f64,
     /// Grasp model for the detector (default: `config/models/default.json`;
-    /// in the dishwasher, `config/models/dishwasher.json`, trained also on
-    /// rack images as Sec. 6.3's was, and for STAIR 2's stereo camera
-    /// `config/models/dishwasher-stereo.json`, with its depth features).
+    /// in the dishwasher, `config/models/dishwasher-stereo.json`, trained
+    /// also on rack images with the stereo depth features as Sec. 6.3's
+    /// was, and for a camera without stereo `config/models/dishwasher.json`).
     #[arg(long)]
     model: Option<PathBuf>,
     /// Wall-clock seconds a pick may take before it counts as timed out.
@@ -252,12 +261,13 @@ pub struct DemoArgs {
 }
 
 impl DemoArgs {
-    /// The detector's model: `--model`, or the scene's default.
-    fn model(&self) -> PathBuf {
+    /// The detector's model: `--model`, or the default for the scene and
+    /// the `camera` the stack looks with.
+    fn model(&self, camera: &kinematics::CameraConfig) -> PathBuf {
         self.model.clone().unwrap_or_else(|| {
-            PathBuf::from(match (self.scene.as_str(), self.robot.as_str()) {
-                ("dishwasher", "stair2") => DISHWASHER_STEREO_MODEL,
-                ("dishwasher", _) => DISHWASHER_MODEL,
+            PathBuf::from(match (self.scene.as_str(), camera.stereo) {
+                ("dishwasher", true) => DISHWASHER_STEREO_MODEL,
+                ("dishwasher", false) => DISHWASHER_MODEL,
                 _ => DEFAULT_MODEL,
             })
         })
@@ -287,6 +297,9 @@ impl DemoArgs {
         if let Some(o) = &self.object {
             v.push("--object".into());
             v.push(o.clone());
+        }
+        if let Some(c) = &self.camera {
+            v.extend(["--camera".into(), c.clone()]);
         }
         if let Some(r) = &self.record {
             v.push("--record".into());
@@ -330,14 +343,36 @@ impl DemoArgs {
 /// of 24 on STAIR 1 (4).
 const DISHWASHER_HYPOTHESES: usize = 15;
 
-/// The robot's first camera: the one the demo's detector watches.
-pub(crate) fn first_camera(robot: &Robot) -> Result<kinematics::CameraConfig> {
-    robot
-        .config()
-        .cameras
-        .first()
-        .cloned()
-        .with_context(|| format!("robot {} has no camera", robot.name()))
+/// The camera the stack looks with in `scene`: `requested`, else in the
+/// dishwasher the robot's stereo camera if it has one (Sec. 4: STAIR 1
+/// "used the webcam in the experiments on grasping novel objects, and the
+/// Bumblebee stereo camera in the experiments on unloading items from
+/// dishwashers"), else the robot's first camera.
+pub(crate) fn scene_camera(
+    robot: &Robot,
+    scene: &str,
+    requested: Option<&str>,
+) -> Result<kinematics::CameraConfig> {
+    let cameras = &robot.config().cameras;
+    let found = match requested {
+        Some(name) => cameras.iter().find(|c| c.name == name),
+        None if scene == "dishwasher" => cameras
+            .iter()
+            .find(|c| c.stereo)
+            .or_else(|| cameras.first()),
+        None => cameras.first(),
+    };
+    found.cloned().with_context(|| {
+        let names: Vec<&str> = cameras.iter().map(|c| c.name.as_str()).collect();
+        match requested {
+            Some(name) => format!(
+                "--camera {name}: robot {} has no such camera (it has {})",
+                robot.name(),
+                names.join(", ")
+            ),
+            None => format!("robot {} has no camera", robot.name()),
+        }
+    })
 }
 
 /// Where the demo's executive points the wrist camera: the object's place
@@ -829,16 +864,16 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     if let Some(n) = args.max_hypotheses {
         check_max_hypotheses(n)?;
     }
-    let model = args.model();
+    let robot = Robot::load(&args.robot)?;
+    let camera = scene_camera(&robot, &args.scene, args.camera.as_deref())?;
+    let model = args.model(&camera);
     if !model.exists() {
         bail!(
             "the grasp model {} does not exist (run from the repository root, or pass --model)",
             model.display()
         );
     }
-    let robot = Robot::load(&args.robot)?;
     check_the_world(&robot, args)?;
-    let camera = first_camera(&robot)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let look_at = {
@@ -887,7 +922,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             "node".into(),
             "detector".into(),
             "--model".into(),
-            args.model().display().to_string(),
+            model.display().to_string(),
             "--image-channel".into(),
             camera.channel.clone(),
             "--candidates-channel".into(),
@@ -915,6 +950,8 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         "executive".into(),
         "--robot".into(),
         args.robot.clone(),
+        "--camera".into(),
+        camera.name.clone(),
         "--look-at".into(),
         look_at,
         "--hold".into(),
@@ -998,6 +1035,10 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             "2".into(),
             "--snapshot-dir".into(),
             dir.display().to_string(),
+            // The stack watches one camera; the others' frames would cost
+            // rendering time and go unread.
+            "--camera".into(),
+            camera.name.clone(),
         ];
         if !args.free_running {
             sim_args.extend([
@@ -1079,7 +1120,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     if let Some(r) = &mut recorder {
         r.stop()?;
     }
-    report(args, &trials)?;
+    report(args, &camera.name, &model, &trials)?;
     if let Some(r) = &recorder {
         let bytes = std::fs::metadata(&r.path).map_or(0, |m| m.len());
         println!(
@@ -1397,7 +1438,9 @@ fn mean_cm(metres: &[f64]) -> Option<f64> {
     (!metres.is_empty()).then(|| metres.iter().sum::<f64>() / metres.len() as f64 * 100.0)
 }
 
-fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
+/// Prints the tables and writes `report.json`; `camera` and `model` are
+/// what the stack looked with.
+fn report(args: &DemoArgs, camera: &str, model: &Path, trials: &[Trial]) -> Result<()> {
     let mut objects: Vec<&str> = Vec::new();
     for t in trials {
         if !objects.contains(&t.object.as_str()) {
@@ -1563,7 +1606,8 @@ fn report(args: &DemoArgs, trials: &[Trial]) -> Result<()> {
             })
         })
         .collect();
-    let report = json!({"robot": args.robot, "scene": args.scene, "per_object": rows, "groups": groups, "paper_table1": table1, "paper_table2": table2, "trials": detail});
+    let report = json!({"robot": args.robot, "scene": args.scene, "camera": camera,
+        "model": model.display().to_string(), "per_object": rows, "groups": groups, "paper_table1": table1, "paper_table2": table2, "trials": detail});
     let path = args.out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", path.display()))?;
@@ -1580,39 +1624,68 @@ mod tests {
     use super::*;
     use lcmtypes::stair::{object_state_t, pose_t};
 
-    /// Each scene and robot gets its shipped model: STAIR 2 in the rack the
-    /// one with the stereo depth features (Sec. 6.3), which loads as one.
+    /// Each scene and robot gets its camera and its shipped model: in the
+    /// rack the stereo camera (both robots have one, Sec. 4) and the model
+    /// with the stereo depth features (Sec. 6.3), which loads as one; on
+    /// the table STAIR 1's wrist webcam.
     #[test]
-    fn the_demo_picks_the_shipped_model_for_the_scene_and_the_camera() {
+    fn the_demo_picks_the_camera_and_the_shipped_model_for_the_scene() {
         use clap::Parser;
         #[derive(clap::Parser)]
         struct Cli {
             #[command(flatten)]
             demo: DemoArgs,
         }
-        let model = |argv: &[&str]| {
+        let choice = |argv: &[&str]| {
             let cli = Cli::try_parse_from(std::iter::once("demo").chain(argv.iter().copied()));
-            cli.unwrap().demo.model()
+            let demo = cli.unwrap().demo;
+            let robot = Robot::load(&demo.robot).unwrap();
+            let camera = scene_camera(&robot, &demo.scene, demo.camera.as_deref())?;
+            Ok::<_, anyhow::Error>((camera.name.clone(), demo.model(&camera)))
         };
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let ex = vision::FeatureExtractor::new(detector::DEFAULT_PATCH).unwrap();
-        for (argv, file, depth) in [
-            (&[][..], DEFAULT_MODEL, false),
-            (&["--robot", "stair2"][..], DEFAULT_MODEL, false),
-            (&["--scene", "dishwasher"][..], DISHWASHER_MODEL, false),
+        for (argv, camera, file, depth) in [
+            (&[][..], "wrist", DEFAULT_MODEL, false),
+            (&["--robot", "stair2"][..], "stereo", DEFAULT_MODEL, false),
+            (
+                &["--scene", "dishwasher"][..],
+                "stereo",
+                DISHWASHER_STEREO_MODEL,
+                true,
+            ),
+            (
+                &["--scene", "dishwasher", "--camera", "wrist"][..],
+                "wrist",
+                DISHWASHER_MODEL,
+                false,
+            ),
             (
                 &["--scene", "dishwasher", "--robot", "stair2"][..],
+                "stereo",
                 DISHWASHER_STEREO_MODEL,
                 true,
             ),
         ] {
-            assert_eq!(model(argv), PathBuf::from(file), "{argv:?}");
+            let (name, model) = choice(argv).unwrap();
+            assert_eq!(
+                (name.as_str(), model),
+                (camera, PathBuf::from(file)),
+                "{argv:?}"
+            );
             let models = detector::load_models(root.join(file), &ex).unwrap();
             assert_eq!(detector::Inputs::of(&models).depth, depth, "{file}");
         }
         assert_eq!(
-            model(&["--scene", "dishwasher", "--model", "m.json"]),
+            choice(&["--scene", "dishwasher", "--model", "m.json"])
+                .unwrap()
+                .1,
             PathBuf::from("m.json")
+        );
+        let err = choice(&["--camera", "mast"]).unwrap_err().to_string();
+        assert!(
+            err.contains("--camera mast") && err.contains("wrist, stereo"),
+            "{err}"
         );
     }
 

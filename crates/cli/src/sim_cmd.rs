@@ -44,6 +44,11 @@ pub struct SimArgs {
     /// Camera frames per simulated second, per camera (0: no images).
     #[arg(long, default_value_t = 5.0)]
     pub camera_hz: f64,
+    /// Render only these cameras (repeat or separate with commas; default:
+    /// all the robot's): a stack watching one camera need not wait for the
+    /// others' frames.
+    #[arg(long = "camera", value_name = "NAME", value_delimiter = ',')]
+    pub cameras: Vec<String>,
     /// Render every due frame before the physics goes on (the same frames
     /// on any machine, at the renderer's pace). Default: frames render on
     /// their own thread while the physics runs, and due frames are skipped
@@ -128,6 +133,7 @@ pub fn run(a: &SimArgs) -> Result<()> {
         realtime: a.realtime,
         duration: a.duration,
         camera_rate_hz: a.camera_hz,
+        cameras: (!a.cameras.is_empty()).then(|| a.cameras.clone()),
         camera_timing: if a.camera_every_frame || a.lockstep {
             CameraTiming::EveryFrame
         } else {

@@ -27,10 +27,14 @@ pub struct SynthArgs {
     /// the simulator's racks as `--robot`'s camera sees them (Sec. 6.3).
     #[arg(long, default_value = "table")]
     scene: String,
-    /// The robot whose camera sees the racks (`stair1`: the wrist camera
-    /// from the executive's viewpoints; `stair2`: the fixed stereo camera).
+    /// The robot whose camera sees the racks.
     #[arg(long, default_value = "stair1")]
     robot: String,
+    /// The camera that sees the racks (default: the one `stair demo --scene
+    /// dishwasher` looks with, the robot's stereo camera; STAIR 1's `wrist`
+    /// sees them from the executive's wrist-camera viewpoints).
+    #[arg(long)]
+    camera: Option<String>,
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32)> {
@@ -74,7 +78,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
             synth::generate(&args.out, &params, progress)
         }
         "dishwasher" => {
-            let racks = rack_images(&args.robot)?;
+            let racks = rack_images(&args.robot, args.camera.as_deref())?;
             let (w, h) = racks.size();
             if let Some(size) = &args.size {
                 if parse_size(size)? != (w, h) {
@@ -115,12 +119,13 @@ pub fn run(args: &SynthArgs) -> Result<()> {
     Ok(())
 }
 
-/// The rack images of `robot`'s first camera: from the executive's wrist
-/// viewpoints over the rack (as `stair demo --scene dishwasher` looks), or
-/// from a camera fixed to the base.
-fn rack_images(robot: &str) -> Result<sim::dataset::RackImages> {
+/// The rack images of `robot`'s `camera` (default: the one the demo looks
+/// into a rack with): from the executive's wrist viewpoints over the rack
+/// (as `stair demo --scene dishwasher --camera wrist` looks), or from a
+/// camera fixed to the base with the arm at the camera's view pose.
+fn rack_images(robot: &str, camera: Option<&str>) -> Result<sim::dataset::RackImages> {
     let robot = kinematics::Robot::load(robot).with_context(|| format!("--robot {robot}"))?;
-    let camera = crate::demo_cmd::first_camera(&robot)?;
+    let camera = crate::demo_cmd::scene_camera(&robot, "dishwasher", camera)?;
     let viewpoints = match camera.parent {
         kinematics::CameraParent::Tool => {
             let cfg = nodes::executive::ExecutiveConfig {
@@ -130,7 +135,7 @@ fn rack_images(robot: &str) -> Result<sim::dataset::RackImages> {
             };
             nodes::executive::wrist_viewpoints(&robot, &cfg, &camera.name)?
         }
-        kinematics::CameraParent::Base => Vec::new(),
+        kinematics::CameraParent::Base => camera.view_pose.clone().into_iter().collect(),
     };
     Ok(sim::dataset::RackImages::new(
         robot,
@@ -152,18 +157,29 @@ mod tests {
             classes: Vec::new(),
             scene: scene.into(),
             robot: "stair1".into(),
+            camera: None,
         }
     }
 
     /// From the executive's viewpoints over the rack, the wrist camera sees
-    /// the rack: the arm, placed there, is behind the camera.
+    /// the rack: the arm, placed there, is behind the camera. By default
+    /// STAIR 1's racks are its stereo camera's, which sees them with the
+    /// arm leant back out of view, and measures depth.
     #[test]
-    fn the_wrist_views_of_a_rack_see_the_rack_not_the_arm() {
-        let racks = rack_images("stair1").unwrap();
-        assert!(racks.images_per_rack() >= 2);
+    fn the_views_of_a_rack_see_the_rack_not_the_arm() {
+        let wrist = rack_images("stair1", Some("wrist")).unwrap();
+        assert!(wrist.images_per_rack() >= 2);
+        let stereo = rack_images("stair1", None).unwrap();
+        assert_eq!(stereo.images_per_rack(), 1);
         let dir = tempfile::tempdir().unwrap();
-        let params = racks.parameters(2, 3);
-        for index in 0..2 {
+        for (racks, index) in [(&wrist, 0), (&wrist, 1), (&stereo, 0)] {
+            let params = racks.parameters(2, 3);
+            let r = racks.render(dir.path(), index, &params).unwrap();
+            assert_eq!(
+                r.stereo_depth.is_some(),
+                std::ptr::eq(racks, &stereo),
+                "view {index}"
+            );
             let r = racks.render(dir.path(), index, &params).unwrap();
             let ids = image::open(dir.path().join(&r.ids)).unwrap().to_luma16();
             let arm = ids
@@ -211,5 +227,12 @@ mod tests {
         let mut a = args("dishwasher", dir.path().join("r"));
         a.robot = "stair9".into();
         assert!(format!("{:#}", run(&a).unwrap_err()).contains("--robot stair9"));
+        let mut a = args("dishwasher", dir.path().join("r"));
+        a.camera = Some("mast".into());
+        let err = format!("{:#}", run(&a).unwrap_err());
+        assert!(
+            err.contains("--camera mast") && err.contains("wrist, stereo"),
+            "{err}"
+        );
     }
 }

@@ -177,6 +177,12 @@ pub struct CameraConfig {
     /// Stereo baseline, metres (required when `stereo`).
     #[serde(default)]
     pub baseline: Option<f64>,
+    /// A camera on the base only: the joint configuration the arm holds
+    /// while this camera takes its images, clear of its view (a detector
+    /// fires on the arm as readily as on an object). Absent: the arm looks
+    /// from wherever it is, at home before a pick.
+    #[serde(default)]
+    pub view_pose: Option<Vec<f64>>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -315,6 +321,26 @@ impl RobotConfig {
             } else {
                 Err(bad(key.into(), "a positive number".into(), v.to_string()))
             }
+        };
+        // One angle per joint, each within its joint's limits.
+        let configuration = |key: &str, q: &[f64]| -> Result<(), ConfigError> {
+            if q.len() != self.joints.len() {
+                return Err(bad(
+                    key.into(),
+                    format!("{} joint angles", self.joints.len()),
+                    format!("{} values", q.len()),
+                ));
+            }
+            for (i, (&v, j)) in q.iter().zip(&self.joints).enumerate() {
+                if !(v >= j.lower && v <= j.upper) {
+                    return Err(bad(
+                        format!("{key}[{i}]"),
+                        format!("an angle within {} .. {} ({})", j.lower, j.upper, j.name),
+                        v.to_string(),
+                    ));
+                }
+            }
+            Ok(())
         };
         let finite3 = |key: &str, v: &[f64; 3]| -> Result<(), ConfigError> {
             for (i, c) in v.iter().enumerate() {
@@ -475,25 +501,22 @@ impl RobotConfig {
                     }
                 }
             }
+            if let Some(q) = &c.view_pose {
+                if c.parent != CameraParent::Base {
+                    return Err(bad(
+                        k("view_pose"),
+                        "no view pose on a camera that moves with the hand (its views are the \
+                         executive's viewpoints)"
+                            .into(),
+                        format!("{q:?}"),
+                    ));
+                }
+                configuration(&k("view_pose"), q)?;
+            }
         }
         positive("driver.status_rate_hz", self.driver.status_rate_hz)?;
         positive("driver.payload", self.driver.payload)?;
-        if self.driver.home.len() != self.joints.len() {
-            return Err(bad(
-                "driver.home".into(),
-                format!("{} joint angles", self.joints.len()),
-                format!("{} values", self.driver.home.len()),
-            ));
-        }
-        for (i, (&h, j)) in self.driver.home.iter().zip(&self.joints).enumerate() {
-            if !(h >= j.lower && h <= j.upper) {
-                return Err(bad(
-                    format!("driver.home[{i}]"),
-                    format!("an angle within {} .. {} ({})", j.lower, j.upper, j.name),
-                    h.to_string(),
-                ));
-            }
-        }
+        configuration("driver.home", &self.driver.home)?;
         Ok(())
     }
 }

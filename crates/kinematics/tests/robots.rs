@@ -182,12 +182,15 @@ fn cameras_look_at_their_targets() {
     let moved = s1.camera("wrist", &[0.0; 5]).unwrap();
     assert!((moved.centre() - cam.centre()).norm() > 0.05);
 
-    let err = s1.camera("stereo", &q).unwrap_err();
+    let err = s1.camera("mast", &q).unwrap_err();
     assert!(
         matches!(err, KinematicsError::UnknownCamera { .. }),
         "{err}"
     );
-    assert!(err.to_string().contains("wrist"), "{err}");
+    assert!(
+        err.to_string().contains("wrist") && err.to_string().contains("stereo"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -320,6 +323,82 @@ fn home_poses_are_above_the_table_and_checked() {
         msg.contains("key `driver.home[1]`") && msg.contains("shoulder"),
         "{msg}"
     );
+}
+
+#[test]
+fn the_katanas_stereo_camera_sees_the_rack_and_only_the_shoulder_at_its_view_pose() {
+    let robot = Robot::load("stair1").unwrap();
+    let mount = robot
+        .config()
+        .cameras
+        .iter()
+        .find(|c| c.name == "stereo")
+        .unwrap();
+    assert!(mount.stereo && mount.parent == kinematics::CameraParent::Base);
+    let pose = mount.view_pose.clone().expect("a view pose");
+    let cam = robot.camera("stereo", &pose).unwrap();
+    let max = robot.config().gripper.max_opening;
+    // The forearm, the wrist and the hand stay out of the image; of the
+    // upper arm only its shoulder end, on top of the base, shows.
+    let moving = robot
+        .parts_in_view(&cam, &pose, |l| l.frame >= 3, Some(max))
+        .unwrap();
+    assert!(moving.is_empty(), "at the view pose it shows {moving:?}");
+    let elbow = robot.link_capsules(&pose).unwrap()[1].b;
+    assert!(
+        !cam.project(&elbow).is_some_and(|px| cam.contains(&px)),
+        "the elbow at {elbow} shows"
+    );
+    // At home the hand is over the work centre, in view: why the view pose.
+    let home = robot.config().driver.home.clone();
+    let at_home = robot
+        .parts_in_view(&cam, &home, |l| l.frame >= 3, Some(max))
+        .unwrap();
+    assert!(at_home.iter().any(|p| p == "palm"), "{at_home:?}");
+    // The whole rack (Sec. 6.3's scene, at the work centre) is in view.
+    let [x0, y0] = robot.work_xy();
+    for dx in [-0.17, 0.17] {
+        for dy in [-0.24, 0.24] {
+            for z in [0.0, 0.08] {
+                let p = nalgebra::Point3::new(x0 + dx, y0 + dy, z);
+                assert!(
+                    cam.project(&p).is_some_and(|px| cam.contains(&px)),
+                    "rack corner {p} out of view"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_view_pose_is_a_configuration_of_a_fixed_camera() {
+    let view_pose = "view_pose = [0.0, 2.0, 0.0, 0.0, 0.0]";
+    for (from, to, key, expected) in [
+        (
+            view_pose,
+            "view_pose = [0.0, 2.0, 0.0]",
+            "cameras[1].view_pose",
+            "5 joint angles",
+        ),
+        (
+            view_pose,
+            "view_pose = [0.0, 2.5, 0.0, 0.0, 0.0]",
+            "cameras[1].view_pose[1]",
+            "shoulder",
+        ),
+        (
+            "stereo = false\n",
+            "stereo = false\nview_pose = [0.0, 1.5, -1.2, -1.0, 0.0]\n",
+            "cameras[0].view_pose",
+            "moves with the hand",
+        ),
+    ] {
+        let msg = parse_err(&STAIR1.replace(from, to));
+        assert!(
+            msg.contains(&format!("key `{key}`")) && msg.contains(expected),
+            "{msg}"
+        );
+    }
 }
 
 #[test]

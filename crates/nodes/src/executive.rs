@@ -520,23 +520,24 @@ fn sees_own_arm(robot: &Robot, cam: &camera::PinholeCamera, q: &[f64]) -> bool {
         .map_or(true, |parts| !parts.is_empty())
 }
 
-/// A fixed camera's images are taken with the arm at home: say so if the
-/// arm shows in them there (beyond its base, which the locator's grid
-/// leaves out), since the detector will fire on it.
-fn warn_if_home_in_view(robot: &Robot, camera: &str) {
-    let home = &robot.config().driver.home;
+/// A fixed camera's images are taken with the arm at its view pose (home
+/// if the camera names none): say so if the arm shows in them there, since
+/// the detector will fire on it. From the forearm on: the base and the
+/// shoulder stand beside the work area in any view from above (the
+/// locator's grid leaves them out).
+fn warn_if_arm_in_view(robot: &Robot, camera: &str, pose: &[f64]) {
     let max = robot.config().gripper.max_opening;
     let shown = robot
-        .camera(camera, home)
-        .and_then(|cam| robot.parts_in_view(&cam, home, |l| l.frame >= 1, Some(max)));
+        .camera(camera, pose)
+        .and_then(|cam| robot.parts_in_view(&cam, pose, |l| l.frame >= 3, Some(max)));
     match shown {
         Ok(parts) if parts.is_empty() => {}
         Ok(parts) => tracing::warn!(
-            "executive: at home the arm shows in camera {camera}'s images ({}); \
-             the detector may take it for a grasp: move the camera or the home pose",
+            "executive: at its view pose {pose:?} the arm shows in camera {camera}'s images ({}); \
+             the detector may take it for a grasp: move the camera or give it a view_pose",
             parts.join(", ")
         ),
-        Err(e) => tracing::warn!("executive: cannot tell what camera {camera} sees at home: {e}"),
+        Err(e) => tracing::warn!("executive: cannot tell what camera {camera} sees: {e}"),
     }
 }
 
@@ -547,6 +548,8 @@ pub struct Executive<'a> {
     robot: Robot,
     camera: String,
     viewpoints: Vec<Vec<f64>>,
+    /// The camera is fixed and the arm moves to its view pose to look.
+    looks_from_view_pose: bool,
     status: Subscription<arm_status_t>,
     images: Subscription<image_t>,
     hypotheses: Subscription<grasp_hypotheses_t>,
@@ -614,10 +617,16 @@ impl<'a> Executive<'a> {
         let viewpoints = match cam_cfg.parent {
             kinematics::CameraParent::Tool => wrist_viewpoints(&robot, &cfg, &camera)?,
             kinematics::CameraParent::Base => {
-                warn_if_home_in_view(&robot, &camera);
-                Vec::new()
+                // The arm looks from its view pose, or from home, where
+                // every pick starts.
+                let pose = cam_cfg.view_pose.clone();
+                let home = &robot.config().driver.home;
+                warn_if_arm_in_view(&robot, &camera, pose.as_deref().unwrap_or(home));
+                pose.into_iter().collect()
             }
         };
+        let looks_from_view_pose =
+            cam_cfg.parent == kinematics::CameraParent::Base && !viewpoints.is_empty();
         let obstacles = match &cfg.choice {
             GraspChoice::BestScore => None,
             GraspChoice::MostAccessible { scene } => Some(
@@ -644,6 +653,7 @@ impl<'a> Executive<'a> {
             robot,
             camera,
             viewpoints,
+            looks_from_view_pose,
             last_status: None,
             clock_channel,
             received_utime: None,
@@ -1544,6 +1554,10 @@ impl<'a> Executive<'a> {
                 self.refresh_status(self.cfg.status_timeout)?.clone()
             } else if attempt == 0 && self.viewpoints.is_empty() {
                 status.clone()
+            } else if followup.is_none() && self.looks_from_view_pose {
+                // Just looked (the first time, or again): from the view pose,
+                // which is clear of the scene as home is.
+                self.refresh_status(self.cfg.status_timeout)?.clone()
             } else {
                 // Also from where the arm met the object: back the way it came.
                 self.go_home("returning home before planning")?

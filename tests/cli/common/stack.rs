@@ -239,6 +239,8 @@ pub fn start_stair1_stack(
             "mug",
             "--seed",
             "0",
+            "--camera",
+            &cam.name,
             "--lcm-url",
             &url,
         ]
