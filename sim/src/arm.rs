@@ -10,10 +10,20 @@ use rapier3d::prelude::*;
 use crate::convert;
 use crate::SimError;
 
-/// Servo bandwidth of the arm joints, rad/s: the drivers' position loops
-/// settle within a few hundredths of a second, well inside a trajectory
-/// segment.
-const ARM_SERVO_OMEGA: f32 = 50.0;
+/// How far a joint's servo lets it deviate before it pushes with its full
+/// effort, radians. The joints are force-based springs of stiffness
+/// `max_effort / ARM_SERVO_SATURATION` (N m/rad), so a load sags a joint in
+/// proportion to the load, as a stiff position loop on a harmonic drive
+/// does. Acceleration-based motors scale the stiffness by the link's own
+/// inertia instead: the Katana's wrist rotation (about 1e-4 kg m^2) then
+/// held 0.25 N m/rad, and a lifted mug's weight off its axis turned it past
+/// the 0.25 rad fault limit. At 0.1 rad a held mug turns no joint by more
+/// than 0.01 rad; 0.05 rad picked as many in the demos (see sim/README.md).
+const ARM_SERVO_SATURATION: f64 = 0.1;
+/// Servo bandwidth of the arm joints, rad/s: the damping is the stiffness
+/// times `2 / ARM_SERVO_OMEGA`, so the drivers' position loops settle within
+/// a few hundredths of a second, well inside a trajectory segment.
+const ARM_SERVO_OMEGA: f64 = 50.0;
 /// The finger servo reaches its force limit this far from its target,
 /// metres: a finger blocked by an object squeezes it with the limit force.
 const FINGER_SATURATION: f64 = 0.002;
@@ -46,9 +56,17 @@ pub struct Arm {
     pub joints: Vec<MultibodyJointHandle>,
     pub fingers: Vec<Finger>,
     pub gripper: kinematics::GripperConfig,
-    /// Motor gains of the arm joints (acceleration based).
-    pub kp: f32,
-    pub kd: f32,
+    /// Motor gains of the arm joints, per joint (force based: N m/rad and
+    /// N m s/rad; [`servo_gains`]).
+    pub kp: Vec<f32>,
+    pub kd: Vec<f32>,
+}
+
+/// A joint servo's stiffness and damping for its effort limit
+/// ([`ARM_SERVO_SATURATION`], [`ARM_SERVO_OMEGA`]).
+pub fn servo_gains(max_effort: f64) -> (f32, f32) {
+    let kp = max_effort / ARM_SERVO_SATURATION;
+    (kp as f32, (2.0 * kp / ARM_SERVO_OMEGA) as f32)
 }
 
 fn link_groups() -> InteractionGroups {
@@ -128,7 +146,8 @@ impl Arm {
         // Revolute joint i: its frame on body i-1 is DH frame i-1 turned by
         // theta_offset; on body i it is the inverse of the row's fixed part
         // Tz(d) Tx(a) Rx(alpha). Rapier turns about the joint frame's x.
-        let (kp, kd) = (ARM_SERVO_OMEGA * ARM_SERVO_OMEGA, 2.0 * ARM_SERVO_OMEGA);
+        let (kp, kd): (Vec<f32>, Vec<f32>) =
+            cfg.joints.iter().map(|j| servo_gains(j.max_effort)).unzip();
         let mut joints = Vec::with_capacity(dof);
         for (i, j) in cfg.joints.iter().enumerate() {
             let before = if i == 0 {
@@ -145,8 +164,8 @@ impl Arm {
                 .local_frame1(convert::pose(&frame1))
                 .local_frame2(convert::pose(&frame2))
                 .limits(JointAxis::AngX, [j.lower as f32, j.upper as f32])
-                .motor_model(JointAxis::AngX, MotorModel::AccelerationBased)
-                .set_motor(JointAxis::AngX, q[i] as f32, 0.0, kp, kd)
+                .motor_model(JointAxis::AngX, MotorModel::ForceBased)
+                .set_motor(JointAxis::AngX, q[i] as f32, 0.0, kp[i], kd[i])
                 .motor_max_force(JointAxis::AngX, j.max_effort as f32)
                 .contacts_enabled(false)
                 .build();
@@ -333,7 +352,7 @@ impl Arm {
             if let Some(l) = id.and_then(|id| mb.link_mut(id)) {
                 l.joint
                     .data
-                    .set_motor(JointAxis::AngX, q[i] as f32, 0.0, self.kp, self.kd);
+                    .set_motor(JointAxis::AngX, q[i] as f32, 0.0, self.kp[i], self.kd[i]);
             }
         }
         mb.forward_kinematics(bodies, false);
@@ -406,8 +425,8 @@ impl Arm {
                     JointAxis::AngX,
                     position as f32,
                     velocity as f32,
-                    self.kp,
-                    self.kd,
+                    self.kp[i],
+                    self.kd[i],
                 );
                 l.joint
                     .data
@@ -452,38 +471,6 @@ impl Arm {
                 }
             }
         }
-    }
-
-    /// Per-joint inverse inertia seen by each arm joint's motor (for the
-    /// effort estimate).
-    fn body_of(&self, h: MultibodyJointHandle) -> RigidBodyHandle {
-        self.joints
-            .iter()
-            .position(|&j| j == h)
-            .map_or(self.base, |i| self.links[i])
-    }
-
-    pub fn inverse_inertia(
-        &self,
-        bodies: &RigidBodySet,
-        multibodies: &mut MultibodyJointSet,
-    ) -> Vec<f64> {
-        let Some((mb, _)) = multibodies.get_mut(self.joints[0]) else {
-            return vec![f64::NAN; self.joints.len()];
-        };
-        let inv = mb.dof_inverse_inertia(bodies);
-        self.joints
-            .iter()
-            .map(|&h| {
-                mb.links()
-                    .find(|l| l.rigid_body_handle() == self.body_of(h))
-                    .map(|l| l.assembly_id())
-            })
-            .map(|a| {
-                a.and_then(|a| inv.get(a).copied())
-                    .map_or(f64::NAN, |v| v as f64)
-            })
-            .collect()
     }
 }
 

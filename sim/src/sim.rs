@@ -410,23 +410,20 @@ impl Sim {
         }
     }
 
-    /// Joint torques, estimated as the servo's demand (PD on the tracking
-    /// error scaled by the joint-space inertia) within the effort limits:
-    /// rapier does not report the motor impulses of multibody joints.
+    /// Joint torques, estimated as the servo's demand (its spring and
+    /// damper on the tracking error) within the effort limits: rapier does
+    /// not report the motor impulses of multibody joints.
     fn efforts(&self, q: &[f64], v: &[f64]) -> Vec<f64> {
         let arm = &self.world.arm;
-        let mut mbs = self.world.physics.multibodies.clone();
-        let inv = arm.inverse_inertia(&self.world.physics.bodies, &mut mbs);
         self.robot
             .config()
             .joints
             .iter()
             .enumerate()
             .map(|(i, j)| {
-                let acc = arm.kp as f64 * (self.command.0[i] - q[i])
-                    + arm.kd as f64 * (self.command.1[i] - v[i]);
-                let m = if inv[i] > 0.0 { 1.0 / inv[i] } else { 0.0 };
-                (acc * m).clamp(-j.max_effort, j.max_effort)
+                let demand = arm.kp[i] as f64 * (self.command.0[i] - q[i])
+                    + arm.kd[i] as f64 * (self.command.1[i] - v[i]);
+                demand.clamp(-j.max_effort, j.max_effort)
             })
             .collect()
     }

@@ -238,3 +238,43 @@ fn the_same_seed_and_inputs_give_bit_identical_trajectories() {
         assert_eq!(x, y, "diverged at sample {i}");
     }
 }
+
+/// A lifted item loads the arm through the fingers; the drivers' position
+/// loops hold every joint near its command all the same, as a stiff servo
+/// on a harmonic drive does. (Acceleration-based gains, scaled by each
+/// link's own inertia, left the Katana's light wrist rotation at 0.25 N m
+/// per radian: a held item off its axis turned it 0.3-0.5 rad, past the
+/// driver's 0.25 rad fault limit.)
+#[test]
+fn a_held_item_barely_deflects_the_joints() {
+    let options = PickOptions {
+        hold: 1.0,
+        ..PickOptions::default()
+    };
+    for (robot, class) in [
+        ("stair1", objects::ObjectClass::Mug),
+        ("stair1", objects::ObjectClass::Stapler),
+        ("stair2", objects::ObjectClass::Mug),
+    ] {
+        let r = Robot::load(robot).unwrap();
+        let (mut s, _) = sim::pick::placed_for_pick(
+            &r,
+            &SimOptions::new(SceneKind::Table, ObjectSpec::Class(class), 1),
+            &options,
+        )
+        .unwrap();
+        let report = run_pick_observed(&mut s, &options, &mut |_: &Sim| {});
+        assert!(report.success, "{robot} {class}: {}", report.reason);
+        // Still holding it, at the lifted pose the pick commanded.
+        let commanded = report.plan.expect("a plan").lifted;
+        let q = s.joint_positions();
+        for (i, name) in r.joint_names().iter().enumerate() {
+            let off = (q[i] - commanded[i]).abs();
+            eprintln!("{robot} {class} {name}: {off:.4} rad");
+            assert!(
+                off < 0.05,
+                "{robot} holding a {class}: {name} is {off:.3} rad off its command"
+            );
+        }
+    }
+}

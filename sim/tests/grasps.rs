@@ -20,7 +20,6 @@ const KNOWN_FAILURES: &[(&str, &str, &str)] = &[
     ("stair2", "bowl", "rim grasp from above: the three-finger pair lands on the curved rim and squeezes it out (Sec. 6.3)"),
     ("stair1", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
     ("stair2", "keys", "a flat bunch 2-3 mm thick: the closing fingers pass over it"),
-    ("stair2", "martini-glass", "held by the stem from the side, it slips out of the three fingers in the lift and falls on its side"),
 ];
 
 fn known(robot: &str, class: ObjectClass) -> Option<&'static str> {
@@ -87,10 +86,11 @@ fn scripted_grasps_succeed_except_where_physics_says_no() {
             "{robot}: {training}/5 training, {novel}/{} novel",
             ObjectClass::novel().count()
         );
-        // Every training class on STAIR 1 and all but the martini glass on
-        // STAIR 2, and of the novel ones 12 (the floor) on STAIR 1
-        // and 13 on STAIR 2; KNOWN_FAILURES says why the rest fail.
-        let (t_min, n_min) = if *robot == "stair1" { (5, 12) } else { (4, 13) };
+        // Every training class, and of the novel ones 12 (the floor)
+        // on STAIR 1 and 13 on STAIR 2; KNOWN_FAILURES says why the rest
+        // fail. (The martini glass slipped out of STAIR 2's fingers in the
+        // lift while the wrist servo was soft.)
+        let (t_min, n_min) = if *robot == "stair1" { (5, 12) } else { (5, 13) };
         assert!(training >= t_min, "{robot}: {training} training classes");
         assert!(novel >= n_min, "{robot}: {novel} novel classes");
     }

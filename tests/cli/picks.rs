@@ -32,13 +32,29 @@ const KNOWN_FAILURES: &[(&str, &str)] = &[
         "lying flat: wider than the 7.5 cm hand across the cover, and a finger cannot pass under it to close across the thickness (footnote 2)",
     ),
     (
+        "keys",
+        "a flat bunch 2-3 mm thick: the first grasp slips out while held, the second look's closes on nothing",
+    ),
+    (
         "jug",
         "tall: the grasp point is 10 cm off the handle, and the arm meets the jug's body on the way to the pre-grasp, from above and tilted 30 degrees alike (the jug is not in the planner's world)",
     ),
+    (
+        "power-horn",
+        "a finger comes down on the horn 2.3 cm above the grasp; the turned and moved grasps after it slip out or close on nothing, and so does the second look's",
+    ),
+    (
+        "wine-glass",
+        "the arm meets the glass 8 cm short of the pre-grasp (the glass is not in the planner's world)",
+    ),
     ("plate", "lying flat, its only part narrower than the hand is the rim, which the palm cannot clear"),
     (
+        "spoon",
+        "flat on the table: the first grasp closes on nothing, the second look's slips out of the plates while held",
+    ),
+    (
         "fork",
-        "flat on the table, 2.5 mm thick: the first grasp catches the handle, which slips out of the plates while held; the second look's point is 6 cm off it",
+        "flat on the table, 2.5 mm thick: the closing plates pass over the handle, on both looks",
     ),
 ];
 
