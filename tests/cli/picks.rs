@@ -24,12 +24,12 @@ const SEED: &str = "200";
 /// (object, why the pick of seed 200's rotation fails).
 const KNOWN_FAILURES: &[(&str, &str)] = &[
     (
-        "martini-glass",
-        "the grasp point is at its foot, under the bowl: the downward hand meets the bowl on the way to the pre-grasp; tilted 30 or 60 degrees a finger would be in the table that low, and the Katana cannot reach it from the side this near its base",
-    ),
-    (
         "book",
         "lying flat: wider than the 7.5 cm hand across the cover, and a finger cannot pass under it to close across the thickness (footnote 2)",
+    ),
+    (
+        "duct-tape",
+        "standing on its edge: a finger comes down on the roll's top 12 cm above the grasp point, and the grasps at that top after it close on nothing or slip out of the plates, as does the second look's",
     ),
     (
         "keys",

@@ -221,6 +221,30 @@ pub struct Landing {
     pub opening: f64,
     /// How far above the planned grasp the approach stopped, metres.
     pub short_by: f64,
+    /// How far the grasps after it move back along the approach, base
+    /// frame, metres: zero unless the hand stopped more than half a finger
+    /// short ([`Landing::rise_for`]).
+    pub rise: Vector3<f64>,
+}
+
+impl Landing {
+    /// The rise after a landing `short_by` metres back along `approach`
+    /// (the hand's, unit, base frame) by fingers `finger_length` long.
+    /// Stopped more than half a finger short, the fingertips rest on a top
+    /// that stands above the whole planned grasp: the located point lies
+    /// low in a tall object (a jug's foot, a glass's stem under its bowl).
+    /// The grasps moved sideways at that height would put their pre-grasps
+    /// into the object, and the arm would meet it on the way there (the
+    /// object is not in the planner's world). Moved back by the rest, the
+    /// fingers' middle is at that top: its rim or wall, which lay under a
+    /// finger, is between them once the centre moves towards that finger.
+    pub fn rise_for(
+        approach: &Unit<Vector3<f64>>,
+        short_by: f64,
+        finger_length: f64,
+    ) -> Vector3<f64> {
+        -approach.into_inner() * (short_by - finger_length / 2.0).max(0.0)
+    }
 }
 
 /// An approach stopped this much short of the planned grasp or more came
@@ -238,7 +262,9 @@ pub const LANDED_SHORT_M: f64 = 0.015;
 /// about a centimetre of its middle, and half the opening steps over it.
 /// Of the two sides, the one towards the locator's other hypotheses near
 /// the grasp goes first, as the object the detector saw more of lies that
-/// way; without any, the side along the closing axis.
+/// way; without any, the side along the closing axis. All of them are
+/// moved by the landing's [`Landing::rise`] first: up to the top the
+/// fingers met, when that stands above the whole planned grasp.
 pub fn recentred_grasps(
     attempted: &grasp_hypothesis_t,
     landing: &Landing,
@@ -246,7 +272,7 @@ pub fn recentred_grasps(
     tries: usize,
 ) -> Vec<grasp_hypothesis_t> {
     let shift = landing.closing.into_inner() * (landing.opening / 4.0);
-    let at = Point3::from(attempted.position);
+    let at = Point3::from(attempted.position) + landing.rise;
     let pull: f64 = others
         .iter()
         .map(|h| Point3::from(h.position) - at)
@@ -272,6 +298,7 @@ pub fn recentred_grasps(
         }
     };
     let turned = grasp_hypothesis_t {
+        position: [at.x, at.y, at.z],
         wrist_angle: (attempted.wrist_angle + std::f64::consts::FRAC_PI_2)
             .rem_euclid(std::f64::consts::PI),
         orientation: turned_orientation,
@@ -1306,10 +1333,13 @@ impl<'a> Executive<'a> {
             return None;
         }
         let closing = Vector3::from(self.robot.config().gripper.closing_axis);
+        let approach = Unit::try_new(planned.rotation * Vector3::z(), 1e-9)?;
+        let back = (here.translation.vector - planned.translation.vector).dot(&-approach);
         Some(Landing {
             closing: Unit::try_new(planned.rotation * closing, 1e-9)?,
             opening: plan.opening,
             short_by,
+            rise: Landing::rise_for(&approach, back, self.robot.config().gripper.finger_length),
         })
     }
 
@@ -1626,10 +1656,14 @@ impl<'a> Executive<'a> {
                                     self.cfg.recentre_tries,
                                 );
                                 following = Followup::Landing;
+                                let higher = match landing.rise.norm() {
+                                    r if r > 0.0 => format!(" {:.1} cm higher,", r * 100.0),
+                                    _ => String::new(),
+                                };
                                 next = format!(
                                     "; it came down on the object {:.1} cm above the grasp: \
-                                     grasping again with the fingers turned, then with the \
-                                     centre {:.1} cm towards either finger",
+                                     grasping again{higher} with the fingers turned, then with \
+                                     the centre {:.1} cm towards either finger",
                                     landing.short_by * 100.0,
                                     landing.opening * 25.0
                                 );
@@ -2389,6 +2423,7 @@ mod tests {
             closing: Vector3::y_axis(),
             opening: 0.07,
             short_by: 0.03,
+            rise: Vector3::zeros(),
         };
         let positions = |hs: &[grasp_hypothesis_t]| -> Vec<[f64; 3]> {
             hs.iter().map(|h| h.position).collect()
@@ -2441,6 +2476,51 @@ mod tests {
             ((turned * Vector3::x()).angle(&(tilted * Vector3::x())) - FRAC_PI_2).abs() < 1e-12
         );
         assert!(all[1..].iter().all(|h| h.orientation == named.orientation));
+    }
+
+    #[test]
+    fn fingers_that_land_far_above_the_grasp_try_again_at_the_top_they_met() {
+        let down = -Vector3::z_axis();
+        // Half a finger short or less: the fingers' middle already reached
+        // what they met, and the grasps after it keep their height.
+        assert_eq!(Landing::rise_for(&down, 0.02, 0.05), Vector3::zeros());
+        assert_eq!(Landing::rise_for(&down, 0.025, 0.05), Vector3::zeros());
+        // 15 cm short (a jug's rim over a point at its foot): the fingers'
+        // middle goes to the rim, 12.5 cm up, and the pre-grasp with it.
+        let rise = Landing::rise_for(&down, 0.15, 0.05);
+        assert!(
+            (rise - Vector3::new(0.0, 0.0, 0.125)).norm() < 1e-12,
+            "{rise}"
+        );
+        // From the side, back towards the arm.
+        let outward = Vector3::x_axis();
+        let back = Landing::rise_for(&outward, 0.06, 0.05);
+        assert!(
+            (back - Vector3::new(-0.035, 0.0, 0.0)).norm() < 1e-12,
+            "{back}"
+        );
+        let attempted = grasp_hypothesis_t {
+            position: [0.30, 0.0, 0.02],
+            ..empty_hypothesis()
+        };
+        let landing = Landing {
+            closing: Vector3::y_axis(),
+            opening: 0.07,
+            short_by: 0.15,
+            rise,
+        };
+        let all = recentred_grasps(&attempted, &landing, &[], MAX_RECENTRE_TRIES);
+        let expected = [
+            [0.30, 0.0, 0.145],
+            [0.30, 0.0175, 0.145],
+            [0.30, -0.0175, 0.145],
+        ];
+        for (h, e) in all.iter().zip(expected) {
+            assert!(
+                (Point3::from(h.position) - Point3::from(e)).norm() < 1e-12,
+                "{all:?}"
+            );
+        }
     }
 
     #[test]
