@@ -222,30 +222,42 @@ pub struct Landing {
     /// How far above the planned grasp the approach stopped, metres.
     pub short_by: f64,
     /// How far the grasps after it move back along the approach, base
-    /// frame, metres: zero unless the hand stopped more than half a finger
+    /// frame, metres: zero unless the hand stopped nearly a whole approach
     /// short ([`Landing::rise_for`]).
     pub rise: Vector3<f64>,
 }
 
 impl Landing {
     /// The rise after a landing `short_by` metres back along `approach`
-    /// (the hand's, unit, base frame) by fingers `finger_length` long.
-    /// Stopped more than half a finger short, the fingertips rest on a top
-    /// that stands above the whole planned grasp: the located point lies
-    /// low in a tall object (a jug's foot, a glass's stem under its bowl).
-    /// The grasps moved sideways at that height would put their pre-grasps
-    /// into the object, and the arm would meet it on the way there (the
-    /// object is not in the planner's world). Moved back by the rest, the
-    /// fingers' middle is at that top: its rim or wall, which lay under a
-    /// finger, is between them once the centre moves towards that finger.
+    /// (the hand's, unit, base frame) of an approach `approach_length`
+    /// long, by fingers `finger_length` long. The fingertips rest on a top
+    /// there. Within [`PRE_GRASP_ABOVE_LANDING_M`] of the whole approach
+    /// short, that top stands as high as the pre-grasp's fingertips: the
+    /// located point lies low in a tall object (a jug's foot, a glass's
+    /// stem under its bowl), the grasps moved sideways at that height would
+    /// put their pre-grasps into it, and the arm would meet it on the way
+    /// there (the object is not in the planner's world). Those grasps are
+    /// raised until the fingers' middle is at that top: its rim or wall,
+    /// which lay under a finger, comes between them once the centre moves
+    /// towards that finger. After a shorter landing (a stapler's top) the
+    /// grasps keep their height, and the fingers reach down its sides.
     pub fn rise_for(
         approach: &Unit<Vector3<f64>>,
         short_by: f64,
+        approach_length: f64,
         finger_length: f64,
     ) -> Vector3<f64> {
+        if short_by + PRE_GRASP_ABOVE_LANDING_M <= approach_length {
+            return Vector3::zeros();
+        }
         -approach.into_inner() * (short_by - finger_length / 2.0).max(0.0)
     }
 }
+
+/// The pre-grasp's fingertips must be this far above a top a finger landed
+/// on, or the grasps after the landing are raised ([`Landing::rise_for`]),
+/// metres.
+pub const PRE_GRASP_ABOVE_LANDING_M: f64 = 0.02;
 
 /// An approach stopped this much short of the planned grasp or more came
 /// down on something (a finger on the object's top), not merely against
@@ -264,7 +276,7 @@ pub const LANDED_SHORT_M: f64 = 0.015;
 /// the grasp goes first, as the object the detector saw more of lies that
 /// way; without any, the side along the closing axis. All of them are
 /// moved by the landing's [`Landing::rise`] first: up to the top the
-/// fingers met, when that stands above the whole planned grasp.
+/// fingers met, when that stands nearly as high as the pre-grasp.
 pub fn recentred_grasps(
     attempted: &grasp_hypothesis_t,
     landing: &Landing,
@@ -1335,11 +1347,21 @@ impl<'a> Executive<'a> {
         let closing = Vector3::from(self.robot.config().gripper.closing_axis);
         let approach = Unit::try_new(planned.rotation * Vector3::z(), 1e-9)?;
         let back = (here.translation.vector - planned.translation.vector).dot(&-approach);
+        let pre_grasp = self
+            .robot
+            .tool_pose(&plan.approach.points.first()?.positions)
+            .ok()?;
+        let approach_length = (planned.translation.vector - pre_grasp.translation.vector).norm();
         Some(Landing {
             closing: Unit::try_new(planned.rotation * closing, 1e-9)?,
             opening: plan.opening,
             short_by,
-            rise: Landing::rise_for(&approach, back, self.robot.config().gripper.finger_length),
+            rise: Landing::rise_for(
+                &approach,
+                back,
+                approach_length,
+                self.robot.config().gripper.finger_length,
+            ),
         })
     }
 
@@ -2479,24 +2501,28 @@ mod tests {
     }
 
     #[test]
-    fn fingers_that_land_far_above_the_grasp_try_again_at_the_top_they_met() {
+    fn fingers_that_land_nearly_an_approach_short_try_again_at_the_top_they_met() {
         let down = -Vector3::z_axis();
-        // Half a finger short or less: the fingers' middle already reached
-        // what they met, and the grasps after it keep their height.
-        assert_eq!(Landing::rise_for(&down, 0.02, 0.05), Vector3::zeros());
-        assert_eq!(Landing::rise_for(&down, 0.025, 0.05), Vector3::zeros());
+        // Katana: 5 cm fingers, 10 cm approach. Landed on a stapler's top
+        // (3.5 cm) or 8 cm short, the pre-grasp's fingertips stayed 2 cm or
+        // more above that top: the grasps after it keep their height.
+        assert_eq!(
+            Landing::rise_for(&down, 0.035, 0.10, 0.05),
+            Vector3::zeros()
+        );
+        assert_eq!(Landing::rise_for(&down, 0.08, 0.10, 0.05), Vector3::zeros());
         // 15 cm short (a jug's rim over a point at its foot): the fingers'
         // middle goes to the rim, 12.5 cm up, and the pre-grasp with it.
-        let rise = Landing::rise_for(&down, 0.15, 0.05);
+        let rise = Landing::rise_for(&down, 0.15, 0.10, 0.05);
         assert!(
             (rise - Vector3::new(0.0, 0.0, 0.125)).norm() < 1e-12,
             "{rise}"
         );
         // From the side, back towards the arm.
         let outward = Vector3::x_axis();
-        let back = Landing::rise_for(&outward, 0.06, 0.05);
+        let back = Landing::rise_for(&outward, 0.09, 0.10, 0.05);
         assert!(
-            (back - Vector3::new(-0.035, 0.0, 0.0)).norm() < 1e-12,
+            (back - Vector3::new(-0.065, 0.0, 0.0)).norm() < 1e-12,
             "{back}"
         );
         let attempted = grasp_hypothesis_t {
